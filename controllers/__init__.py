@@ -1,0 +1,11 @@
+"""Balance controllers for the mobile inverted pendulum.
+
+Pure numpy/scipy on the paper's 6-state ``[x, ẋ, ψ, ψ̇, φ, φ̇]`` (eq. 13) and a reference
+state of the same shape; outputs are wheel torques ``[T1, T2]`` in N·m (T1 = right wheel).
+Nothing here imports MuJoCo, so a controller runs on the linear model and on the robot alike.
+"""
+
+from controllers.base import Controller, available, make, register
+from controllers import h2, pid, smc  # noqa: F401  (registers the built-in controllers)
+
+__all__ = ["Controller", "available", "make", "register"]

@@ -1,0 +1,78 @@
+"""A PID cascade balancer: what most hobby balancing robots run.
+
+Outer loop (position, PID): the tilt to lean at, φ_ref = −(k_px e_x + k_dx e_ẋ + k_ix ∫e_x),
+clipped to ±``max_tilt``. Inner loop (pitch, PD): the mean wheel torque
+T̄ = k_pφ (φ − φ_ref) + k_dφ φ̇. Yaw (PD): T1 − T2 = −2 (k_pψ e_ψ + k_dψ e_ψ̇).
+Then T1 = T̄ + ½(T1 − T2), T2 = T̄ − ½(T1 − T2). Sign: leaning forward (φ > 0) needs a
+forward (positive) torque to catch the body (eq. 19: φ̈ = a2 φ − b5 (T1 + T2)).
+Defaults are of the same size as the paper's H₂ gain, so the two are comparable.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.base import Controller, register
+
+
+@register("pid")
+class PidCascade(Controller):
+    """Cascade PID balancer; the position integrator stops while φ_ref is clipped."""
+
+    signal_names = ("phi_ref", "x_integral", "T_mean", "T_diff")
+
+    def __init__(
+        self,
+        A: np.ndarray,
+        B: np.ndarray,
+        dt: float,
+        k_px: float = 0.20,
+        k_dx: float = 0.27,
+        k_ix: float = 0.01,
+        k_pphi: float = 5.4,
+        k_dphi: float = 1.26,
+        k_ppsi: float = 0.79,
+        k_dpsi: float = 0.79,
+        max_tilt: float = 0.2,
+    ) -> None:
+        super().__init__(A, B, dt)
+        self.k_px, self.k_dx, self.k_ix = k_px, k_dx, k_ix
+        self.k_pphi, self.k_dphi = k_pphi, k_dphi
+        self.k_ppsi, self.k_dpsi = k_ppsi, k_dpsi
+        self.max_tilt = max_tilt
+        self._z = 0.0
+        self._u = np.zeros(2)
+
+    def reset(self) -> None:
+        super().reset()
+        self._z = 0.0
+
+    def __call__(self, t: float, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        ex, exd = x[0] - r[0], x[1] - r[1]
+        phi_ref = -(self.k_px * ex + self.k_dx * exd + self.k_ix * self._z)
+        if abs(phi_ref) < self.max_tilt:
+            self._z += ex * self.dt  # anti-windup: integrate only while unclipped
+        else:
+            phi_ref = float(np.clip(phi_ref, -self.max_tilt, self.max_tilt))
+        t_mean = self.k_pphi * (x[4] - r[4] - phi_ref) + self.k_dphi * (x[5] - r[5])
+        t_diff = -2.0 * (self.k_ppsi * (x[2] - r[2]) + self.k_dpsi * (x[3] - r[3]))
+        u = self._u
+        u[0] = t_mean + 0.5 * t_diff
+        u[1] = t_mean - 0.5 * t_diff
+        s = self.signals
+        s[0], s[1], s[2], s[3] = phi_ref, self._z, t_mean, t_diff
+        return u
+
+    def closed_loop_poles(self) -> np.ndarray:
+        """Poles of the unclipped cascade on the linear model, state [x; ∫e_x] (7 poles)."""
+        kp = self.k_pphi
+        mean = np.array([kp * self.k_px, kp * self.k_dx, 0, 0, kp, self.k_dphi])
+        yaw = np.array([0, 0, -self.k_ppsi, -self.k_dpsi, 0, 0])
+        Kx = -np.vstack([mean + yaw, mean - yaw])  # u = −Kx x − Kz z
+        Kz = -np.array([[kp * self.k_ix], [kp * self.k_ix]])
+        Acl = np.zeros((7, 7))
+        Acl[:6, :6] = self.A - self.B @ Kx
+        Acl[:6, 6:] = -self.B @ Kz
+        Acl[6, 0] = 1.0
+        ev = np.linalg.eigvals(Acl)
+        return ev[np.argsort(ev.real)]

@@ -1,0 +1,155 @@
+"""Unit-vector sliding mode control (paper eqs. 33–39) and the H₂ sliding mode controller.
+
+With a nominal gain K making A_o = A − B K Hurwitz (eq. 34), P solves the Lyapunov
+equation A_oᵀ P + P A_o = −Q_L. The sliding variable is s = 2 Bᵀ P e (e = x − r, the
+tracking error; eq. 38's ``S = Bᵀ2Px``) and the control is
+
+    u = u_eq + u_sw,  u_eq = −K e (eq. 45),  u_sw = −γ(‖e‖) s/‖s‖ (eq. 39),
+    γ(‖e‖) = (α‖e‖ + ε + k) / (1 − β),  k > 0 (eq. 38).
+
+For a matched uncertainty ξ with ‖ξ‖ ≤ α‖e‖ + β‖u_o‖ + ε (eq. 37), V = eᵀPe has
+V̇ = −eᵀQ_L e + sᵀ(ξ + u_sw) ≤ −eᵀQ_L e − k‖s‖ < 0. P is scaled so that the largest
+eigenvalue of Γ = 2BᵀPB is 1 (any positive scale of P is a Lyapunov matrix); s then has
+the units of a torque rate and ``boundary_layer`` δ is comparable between designs. With
+δ > 0, u_sw = −γ s/(‖s‖ + δ), the usual cure for chattering.
+
+Reaching the surface s = 0 in finite time needs more than V̇ < 0: along the nominal
+closed loop ṡ = 2BᵀP A_o e + Γ(u_sw + ξ), so s·ṡ < 0 everywhere off the surface when
+α ≥ ‖2BᵀP A_o‖ / λ_min(Γ) (:attr:`reaching_alpha`) and ‖ξ‖ < (ε + k) λ_min(Γ)/λ_max(Γ)
+(:meth:`reaching_bound`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from controllers.base import Controller, register
+from controllers.h2 import H2StateFeedback
+
+#: Default closed-loop poles (1/s) of the pole-placement gain for SMC alone: deliberately
+#: slow and well damped, as the paper's SMC-alone response (Fig. 4, settling in ~15 s).
+DEFAULT_POLES = (-0.6, -0.8, -1.0, -1.5, -3.0, -12.0)
+
+
+class UnitVectorSMC(Controller):
+    """u = −K e − γ(‖e‖) s/‖s‖ with s = 2BᵀPe (eqs. 33–39) for a given nominal gain K."""
+
+    signal_names = ("u_eq_1", "u_eq_2", "u_sw_1", "u_sw_2", "s_1", "s_2", "gamma")
+
+    def __init__(
+        self,
+        A: np.ndarray,
+        B: np.ndarray,
+        dt: float,
+        K: np.ndarray,
+        alpha: float = 0.0,
+        beta: float = 0.0,
+        epsilon: float = 0.5,
+        k: float = 0.1,
+        boundary_layer: float = 0.01,
+        Q_lyap: float | Sequence[float] = 1.0,
+    ) -> None:
+        super().__init__(A, B, dt)
+        if alpha < 0 or epsilon < 0 or k <= 0 or not 0 <= beta < 1 or boundary_layer < 0:
+            raise ValueError(
+                "need alpha >= 0, 0 <= beta < 1, epsilon >= 0, k > 0 and boundary_layer >= 0"
+            )
+        self.K = np.asarray(K, dtype=float)
+        self.A_o = self.A - self.B @ self.K  # eq. 34
+        if np.max(np.linalg.eigvals(self.A_o).real) >= 0:
+            raise ValueError("the nominal gain K does not make A - B K Hurwitz")
+        QL = np.asarray(Q_lyap, dtype=float)
+        QL = QL * np.eye(6) if QL.ndim == 0 else (np.diag(QL) if QL.ndim == 1 else QL)
+        P = scipy.linalg.solve_continuous_lyapunov(self.A_o.T, -QL)
+        gamma_eigs = np.linalg.eigvalsh(2 * self.B.T @ P @ self.B)
+        self.P = P / gamma_eigs[-1]  # normalise: λ_max(2BᵀPB) = 1
+        self.Q_lyap = QL / gamma_eigs[-1]
+        self.S = 2 * self.B.T @ self.P  # s = S e
+        self.alpha, self.beta, self.epsilon, self.k = alpha, beta, epsilon, k
+        self.boundary_layer = boundary_layer
+        self._e = np.zeros(6)
+        self._u = np.zeros(2)
+
+    # -- the sliding-mode quantities, for analysis and tests -------------------------------
+    @property
+    def Gamma(self) -> np.ndarray:
+        """Γ = 2BᵀPB = S B (2×2, symmetric positive definite)."""
+        return self.S @ self.B
+
+    @property
+    def reaching_alpha(self) -> float:
+        """The smallest α for which s·ṡ < 0 off the surface on the nominal linear model."""
+        return float(np.linalg.norm(self.S @ self.A_o, 2) / np.linalg.eigvalsh(self.Gamma)[0])
+
+    def reaching_bound(self) -> float:
+        """Largest ‖ξ‖ (N·m, matched) for which s·ṡ < 0 is guaranteed when α ≥ reaching_alpha."""
+        ev = np.linalg.eigvalsh(self.Gamma)
+        return (self.epsilon + self.k) * ev[0] / ev[-1] / (1.0 - self.beta) if ev[-1] > 0 else 0.0
+
+    def sliding_variable(self, e: np.ndarray) -> np.ndarray:
+        """s = 2BᵀP e (eq. 38)."""
+        return self.S @ e
+
+    def gain(self, e_norm: float) -> float:
+        """γ(‖e‖) = (α‖e‖ + ε + k)/(1 − β) (eq. 38)."""
+        return (self.alpha * e_norm + self.epsilon + self.k) / (1.0 - self.beta)
+
+    # -- the control law --------------------------------------------------------------------
+    def __call__(self, t: float, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        e, u, sig = self._e, self._u, self.signals
+        np.subtract(x, r, out=e)
+        u_eq = -(self.K @ e)  # eq. 45
+        s = self.S @ e
+        s_norm = math.hypot(s[0], s[1])
+        gamma = self.gain(math.sqrt(e @ e))
+        denom = s_norm + self.boundary_layer
+        scale = -gamma / denom if denom > 0 else 0.0  # eq. 39 (unit vector when δ = 0)
+        u[0] = u_eq[0] + scale * s[0]
+        u[1] = u_eq[1] + scale * s[1]
+        sig[0], sig[1] = u_eq[0], u_eq[1]
+        sig[2], sig[3] = scale * s[0], scale * s[1]
+        sig[4], sig[5], sig[6] = s[0], s[1], gamma
+        return u
+
+    def closed_loop_poles(self) -> np.ndarray:
+        """Poles of the linear part A − BK (u_sw vanishes on the surface)."""
+        ev = np.linalg.eigvals(self.A_o)
+        return ev[np.argsort(ev.real)]
+
+
+@register("smc")
+class PolePlacementSMC(UnitVectorSMC):
+    """SMC alone (Fig. 4): the nominal gain K places the poles of A − BK at ``poles``."""
+
+    def __init__(
+        self, A: np.ndarray, B: np.ndarray, dt: float, poles: Sequence[float] = DEFAULT_POLES, **smc
+    ) -> None:
+        poles = np.asarray(poles, dtype=complex)
+        if poles.shape != (6,) or np.any(poles.real >= 0):
+            raise ValueError("poles must be 6 values with negative real parts")
+        K = scipy.signal.place_poles(np.asarray(A, float), np.asarray(B, float), poles).gain_matrix
+        super().__init__(A, B, dt, K, **smc)
+        self.poles = poles
+
+
+@register("h2smc")
+class H2SlidingMode(UnitVectorSMC):
+    """The paper's H₂ sliding mode controller (eq. 33): u_eq from H₂ state feedback
+    (eq. 45, the weights of :class:`controllers.h2.H2StateFeedback`) plus eq. 39's u_sw."""
+
+    def __init__(
+        self,
+        A: np.ndarray,
+        B: np.ndarray,
+        dt: float,
+        Q: float | Sequence[float] | None = None,
+        R: float | Sequence[float] | None = None,
+        **smc,
+    ) -> None:
+        h2 = H2StateFeedback(A, B, dt, Q=Q, R=R)
+        super().__init__(A, B, dt, h2.K, **smc)

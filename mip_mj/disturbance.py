@@ -1,0 +1,90 @@
+"""Where and how disturbances act on the MuJoCo robot (shape × target).
+
+Each scenario disturbance becomes an on/off window in physics-step indices, so it acts
+exactly from its start for its duration whatever the control period. The simulation loop
+asks :meth:`Disturbances.edges` where to split its ``mj_step`` blocks, and calls
+:meth:`Disturbances.apply` at each block start.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from mip_mj.scenario import Disturbance
+
+
+class Disturbances:
+    """All of a scenario's disturbances on one compiled model."""
+
+    def __init__(
+        self, items: tuple[Disturbance, ...], model: mujoco.MjModel, n_steps: int, rng: np.random.Generator
+    ) -> None:
+        dt = model.opt.timestep
+        self.items = items
+        self.model = model
+        self.rng = rng
+        self.body = model.body("chassis").id
+        self.dof = (int(model.jnt_dofadr[model.joint("right_wheel").id]),
+                    int(model.jnt_dofadr[model.joint("left_wheel").id]))
+        self.windows: list[tuple[int, int, float]] = []  # (on, off, amplitude) in physics steps
+        for d in items:
+            on = int(round(d.start / dt))
+            if d.shape == "impulse":
+                off, amp = on + 1, d.magnitude / dt
+            elif d.shape == "pulse":
+                off, amp = on + max(1, int(round(d.duration / dt))), d.magnitude
+            elif d.duration is not None:  # noise with a duration
+                off, amp = on + max(1, int(round(d.duration / dt))), d.magnitude
+            else:  # step, or noise to the end
+                off, amp = n_steps + 1, d.magnitude
+            self.windows.append((on, off, amp))
+        self._edges = np.array(sorted({e for w in self.windows for e in w[:2]}), dtype=np.int64)
+        self.value = np.zeros(8)  # DISTURBANCE_NAMES, last applied
+        self._point = np.zeros(3)
+
+    def __bool__(self) -> bool:
+        return bool(self.items)
+
+    def edges(self, i0: int, i1: int) -> np.ndarray:
+        """Switching step indices strictly inside (i0, i1)."""
+        e = self._edges
+        return e[(e > i0) & (e < i1)]
+
+    def apply(self, data: mujoco.MjData, step: int) -> np.ndarray:
+        """Set ``data.xfrc_applied``/``qfrc_applied`` for physics step ``step``; returns the
+        applied values (DISTURBANCE_NAMES order, world frame)."""
+        v = self.value
+        v[:] = 0.0
+        for d, (on, off, amp) in zip(self.items, self.windows, strict=True):
+            if not on <= step < off:
+                continue
+            a = amp * self.rng.standard_normal() if d.shape == "noise" else amp
+            if d.target == "wheel_torque":
+                v[0] += d.split[0] * a
+                v[1] += d.split[1] * a
+            elif d.target == "body_torque":
+                v[2:5] += a * self._axis(data, d.axis)
+            else:
+                direction = np.asarray(d.direction) / math.hypot(*d.direction)
+                force = a * direction
+                xmat = data.xmat[self.body].reshape(3, 3)
+                point = data.xpos[self.body] + xmat @ np.asarray(d.point)
+                v[5:8] += force
+                v[2:5] += np.cross(point - data.xipos[self.body], force)  # moment about the COM
+        data.qfrc_applied[self.dof[0]] = v[0]
+        data.qfrc_applied[self.dof[1]] = v[1]
+        data.xfrc_applied[self.body, 3:6] = v[2:5]
+        data.xfrc_applied[self.body, 0:3] = v[5:8]
+        return v
+
+    def _axis(self, data: mujoco.MjData, axis: str) -> np.ndarray:
+        xmat = data.xmat[self.body].reshape(3, 3)
+        if axis == "pitch":
+            return xmat[:, 1].copy()  # the axle
+        if axis == "yaw":
+            return np.array([0.0, 0.0, 1.0])
+        f = np.array([xmat[0, 0], xmat[1, 0], 0.0])  # roll: about the heading
+        return f / np.linalg.norm(f)

@@ -1,0 +1,1 @@
+"""Episode log writers and readers (MCAP, Rerun)."""

@@ -1,0 +1,304 @@
+"""Scenario files: schema, safe loading, and ``--set`` overrides.
+
+A scenario is YAML validated by pydantic before anything runs. Units are SI, angles in
+radians, times in seconds. Errors are raised as :class:`ScenarioError`, one line per
+problem, naming the file and the key path.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from mip_mj.params import TABLE1, MipParams
+
+PARAM_NAMES = TABLE1 + ("g", "I_y")
+STATE_KEYS = ("x", "x_dot", "psi", "psi_dot", "phi", "phi_dot")
+MAX_YAML_BYTES = 1_000_000
+MAX_YAML_NODES = 20_000  # bounds alias expansion ("billion laughs")
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+NonNegFloat = Annotated[float, Field(ge=0)]
+
+
+class ScenarioError(Exception):
+    """A scenario that cannot be run; ``str()`` is the user-facing message."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class Randomize(_Strict):
+    """Independent uniform ±fraction draw of the named parameters."""
+
+    fraction: Annotated[float, Field(ge=0, lt=1)] = 0.25
+    names: tuple[Literal[TABLE1], ...] = TABLE1  # type: ignore[valid-type]
+
+
+class Robot(_Strict):
+    model: str | None = None  # MJCF path, relative to the scenario file; None = models/mip.xml
+    params: dict[Literal[PARAM_NAMES], PositiveFloat] = {}  # type: ignore[valid-type]
+    scale: dict[Literal[PARAM_NAMES], PositiveFloat] = {}  # type: ignore[valid-type]
+    randomize: Randomize | None = None
+
+
+class Sim(_Strict):
+    duration: PositiveFloat = 10.0
+    timestep: PositiveFloat = 0.001  # physics step
+    control_period: PositiveFloat = 0.001  # zero-order hold between controller calls
+
+    @model_validator(mode="after")
+    def _check(self) -> Sim:
+        ratio = self.control_period / self.timestep
+        if ratio < 1 - 1e-9:
+            raise ValueError(
+                f"control_period ({self.control_period}) is shorter than the timestep ({self.timestep})"
+            )
+        if abs(ratio - round(ratio)) > 1e-6:
+            raise ValueError(
+                f"control_period ({self.control_period}) must be a whole multiple of timestep ({self.timestep})"
+            )
+        if self.duration < self.control_period:
+            raise ValueError("duration is shorter than one control period")
+        return self
+
+
+class ControllerSpec(_Strict):
+    name: str = "h2smc"  # registry name, or "package.module:Class"
+    params: dict[str, Any] = {}
+
+
+class Step(_Strict):
+    value: float = 0.0
+    start: NonNegFloat = 0.0
+
+
+class Reference(_Strict):
+    """Desired position x (m) and heading ψ (rad), each a step at ``start``."""
+
+    x: Step = Step()
+    psi: Step = Step()
+
+
+class Initial(_Strict):
+    x: float = 0.0
+    x_dot: float = 0.0
+    psi: float = 0.0
+    psi_dot: float = 0.0
+    phi: float = 0.0
+    phi_dot: float = 0.0
+
+
+class Disturbance(_Strict):
+    """One disturbance: where it acts (target), its time shape, size and timing.
+
+    - ``wheel_torque``: a torque (N·m) added to the wheel inputs, matched (eq. 36);
+      ``split`` shares it between T1 and T2 (default half each).
+    - ``body_torque``: a torque (N·m) on the body about its ``axis`` (pitch = the axle,
+      roll = the heading, yaw = the vertical).
+    - ``body_force``: a force (N) along ``direction`` (world frame) at ``point`` (body frame).
+    Shapes: ``step`` (on from start), ``pulse`` (on for duration), ``impulse`` (magnitude in
+    N·m·s or N·s, delivered over one physics timestep), ``noise`` (white, std = magnitude,
+    held for a control period, for ``duration`` or to the end when duration is unset).
+    """
+
+    target: Literal["wheel_torque", "body_torque", "body_force"]
+    shape: Literal["step", "pulse", "impulse", "noise"]
+    magnitude: float
+    start: NonNegFloat
+    duration: PositiveFloat | None = None
+    axis: Literal["pitch", "roll", "yaw"] = "pitch"
+    split: tuple[float, float] = (0.5, 0.5)
+    direction: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    point: tuple[float, float, float] = (0.0, 0.0, 0.31)
+
+    @model_validator(mode="after")
+    def _check(self) -> Disturbance:
+        if self.shape == "pulse" and self.duration is None:
+            raise ValueError("a pulse needs a duration")
+        if self.shape in ("step", "impulse") and self.duration is not None:
+            raise ValueError(f"a {self.shape} takes no duration")
+        if self.target == "body_force" and math.hypot(*self.direction) == 0:
+            raise ValueError("direction must be non-zero")
+        return self
+
+
+class Actuator(_Strict):
+    torque_limit: PositiveFloat = 2.5  # N·m per wheel, symmetric
+
+
+class SensorNoise(_Strict):
+    """White Gaussian noise on the measured paper state (std per component, SI)."""
+
+    std: dict[Literal[STATE_KEYS], NonNegFloat] = {}  # type: ignore[valid-type]
+
+
+class Success(_Strict):
+    max_abs_phi: PositiveFloat = 0.35  # rad, never exceeded
+    max_final_position_error: PositiveFloat | None = 0.05  # m, |x - x_ref| at the end
+    max_settling_time: PositiveFloat | None = None  # s, position and pendulum
+    fall_angle: PositiveFloat = 1.0  # rad: |φ| beyond this ends the episode as a fall
+
+
+class Logging(_Strict):
+    out: str = "logs"
+    mcap: bool = True
+    rerun: bool = True
+
+
+class Sweep(_Strict):
+    """Robustness sweep settings (see mip_mj.sweep)."""
+
+    method: Literal["uniform", "corners", "lhs"] = "uniform"
+    fraction: Annotated[float, Field(ge=0, lt=1)] = 0.25
+    names: tuple[Literal[TABLE1], ...] = TABLE1  # type: ignore[valid-type]
+    episodes: Annotated[int, Field(ge=1)] = 64
+    min_success_rate: Annotated[float, Field(ge=0, le=1)] = 1.0
+    max_p95_abs_phi_deg: PositiveFloat | None = None
+    max_p95_settling_time: PositiveFloat | None = None
+    keep_worst: Annotated[int, Field(ge=0)] = 3
+
+
+class Scenario(_Strict):
+    name: str = "scenario"
+    description: str = ""
+    seed: Annotated[int, Field(ge=0)] = 0
+    robot: Robot = Robot()
+    sim: Sim = Sim()
+    controller: ControllerSpec = ControllerSpec()
+    reference: Reference = Reference()
+    initial: Initial = Initial()
+    disturbances: tuple[Disturbance, ...] = ()
+    actuator: Actuator = Actuator()
+    sensor_noise: SensorNoise = SensorNoise()
+    success: Success = Success()
+    logging: Logging = Logging()
+    paper: Literal["table2", "none"] = "none"  # compare metrics with the paper's Table 2
+    sweep: Sweep | None = None
+    source: str | None = Field(default=None, exclude=True)  # file it came from
+
+    @model_validator(mode="after")
+    def _check(self) -> Scenario:
+        T = self.sim.duration
+        for i, d in enumerate(self.disturbances):
+            if d.start >= T:
+                raise ValueError(f"disturbances.{i}.start ({d.start}) is not before the end ({T})")
+        for key in ("x", "psi"):
+            if getattr(self.reference, key).start > T:
+                raise ValueError(f"reference.{key}.start is after the end ({T})")
+        if abs(self.initial.phi) >= self.success.fall_angle:
+            raise ValueError("initial.phi is already beyond success.fall_angle")
+        try:
+            self.base_params()
+        except ValueError as e:
+            raise ValueError(f"robot: {e}") from None
+        return self
+
+    def base_params(self) -> MipParams:
+        """Table 1 with the scenario's overrides and scaling (before any randomization)."""
+        return MipParams(**self.robot.params).scaled(self.robot.scale)
+
+    def model_path(self) -> Path | None:
+        if self.robot.model is None:
+            return None
+        p = Path(self.robot.model)
+        if not p.is_absolute() and self.source:
+            p = Path(self.source).parent / p
+        return p
+
+
+# --- loading -----------------------------------------------------------------------------
+class _BoundedLoader(yaml.SafeLoader):
+    """SafeLoader (no Python-object tags) that caps the number of nodes it composes."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._nodes = 0
+
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
+        self._nodes += 1
+        if self._nodes > MAX_YAML_NODES:
+            raise yaml.YAMLError(f"more than {MAX_YAML_NODES} values (alias expansion?)")
+        return super().construct_object(node, deep)
+
+
+def _format(source: str, err: ValidationError) -> str:
+    lines = []
+    for e in err.errors():
+        path = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key"
+        lines.append(f"{source}: {path}: {msg}")
+    return "\n".join(lines)
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: YAML scalar/flow syntax (``60``, ``true``, ``[1, 2]``, ``h2``)."""
+    try:
+        return yaml.load(text, Loader=_BoundedLoader)
+    except yaml.YAMLError:
+        return text
+
+
+def apply_override(doc: dict[str, Any], assignment: str) -> None:
+    """Apply ``key.path=value`` to a raw scenario mapping (list items by index)."""
+    key, sep, value = assignment.partition("=")
+    if not sep or not key:
+        raise ScenarioError(f"--set {assignment!r}: expected key.path=value")
+    parts = key.split(".")
+    node: Any = doc
+    for i, part in enumerate(parts[:-1]):
+        nxt = node[int(part)] if isinstance(node, list) and part.isdigit() else None
+        if isinstance(node, dict):
+            nxt = node.setdefault(part, {})
+        if not isinstance(nxt, (dict, list)):
+            raise ScenarioError(f"--set {key}: {'.'.join(parts[: i + 1])} is not a mapping")
+        node = nxt
+    last = parts[-1]
+    if isinstance(node, list):
+        if not last.isdigit() or int(last) >= len(node):
+            raise ScenarioError(f"--set {key}: no list item {last}")
+        node[int(last)] = parse_value(value)
+    else:
+        node[last] = parse_value(value)
+
+
+def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
+    """Read, override and validate a scenario file; raises :class:`ScenarioError`."""
+    path = Path(path)
+    src = str(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise ScenarioError(f"{src}: cannot read: {e.strerror}") from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise ScenarioError(f"{src}: file larger than {MAX_YAML_BYTES} bytes")
+    try:
+        doc = yaml.load(raw.decode("utf-8"), Loader=_BoundedLoader)
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{src}: not UTF-8 text") from None
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"{src}: invalid YAML: {' '.join(str(e).split())}") from None
+    if doc is None:
+        doc = {}
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"{src}: (top level): expected a mapping of keys, got {type(doc).__name__}")
+    for assignment in overrides:
+        apply_override(doc, assignment)
+    doc.setdefault("name", path.stem)
+    return validate(doc, src)
+
+
+def validate(doc: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    """Validate a raw mapping as a scenario; raises :class:`ScenarioError`."""
+    try:
+        sc = Scenario.model_validate({**doc, "source": None})
+    except ValidationError as e:
+        raise ScenarioError(_format(source, e)) from None
+    return sc.model_copy(update={"source": source})
