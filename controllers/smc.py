@@ -49,9 +49,9 @@ class UnitVectorSMC(Controller):
         K: np.ndarray,
         alpha: float = 0.0,
         beta: float = 0.0,
-        epsilon: float = 0.5,
-        k: float = 0.1,
-        boundary_layer: float = 0.01,
+        epsilon: float = 0.75,
+        k: float = 0.05,
+        boundary_layer: float = 0.001,
         Q_lyap: float | Sequence[float] = 1.0,
     ) -> None:
         super().__init__(A, B, dt)

@@ -31,13 +31,13 @@ class Disturbances:
                     int(model.jnt_dofadr[model.joint("left_wheel").id]))
         self.windows: list[tuple[int, int, float]] = []  # (on, off, amplitude) in physics steps
         for d in items:
-            on = int(round(d.start / dt))
+            on = round(d.start / dt)
             if d.shape == "impulse":
                 off, amp = on + 1, d.magnitude / dt
             elif d.shape == "pulse":
-                off, amp = on + max(1, int(round(d.duration / dt))), d.magnitude
+                off, amp = on + max(1, round(d.duration / dt)), d.magnitude
             elif d.duration is not None:  # noise with a duration
-                off, amp = on + max(1, int(round(d.duration / dt))), d.magnitude
+                off, amp = on + max(1, round(d.duration / dt)), d.magnitude
             else:  # step, or noise to the end
                 off, amp = n_steps + 1, d.magnitude
             self.windows.append((on, off, amp))

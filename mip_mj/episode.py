@@ -77,8 +77,8 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     ctrl = make_controller(scenario, params)
     ctrl.reset()
 
-    ratio = int(round(sim.control_period / sim.timestep))
-    n_ctrl = int(round(sim.duration / sim.control_period))
+    ratio = round(sim.control_period / sim.timestep)
+    n_ctrl = round(sim.duration / sim.control_period)
     dist = Disturbances(scenario.disturbances, model, n_ctrl * ratio, np.random.default_rng(seeds.disturbance))
     noise_std = np.array([scenario.sensor_noise.std.get(k, 0.0) for k in STATE_NAMES])
     sensor_rng = np.random.default_rng(seeds.sensor) if noise_std.any() else None

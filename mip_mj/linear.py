@@ -6,9 +6,11 @@ right wheel). Linearised at upright rest (eqs. 14–15).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from mip_mj.params import NOMINAL, MipParams
 
@@ -70,3 +72,46 @@ def open_loop_poles(p: MipParams = NOMINAL) -> np.ndarray:
 #: The paper's printed open-loop unstable pole (Section II). It does not follow from its own
 #: Table 1 (that gives sqrt(a2) = 12.1669 1/s); kept only to show beside the computed value.
 PAPER_UNSTABLE_POLE = 10.9719
+
+
+def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization: x[k+1] = Φ x[k] + Γ u[k]."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = scipy.linalg.expm(M * dt)
+    return E[:n, :n], E[:n, n:]
+
+
+def simulate_linear(
+    A: np.ndarray,
+    B: np.ndarray,
+    controller: Callable[[float, np.ndarray, np.ndarray], np.ndarray],
+    x0: np.ndarray,
+    duration: float,
+    dt: float,
+    reference: Callable[[float], np.ndarray] | None = None,
+    disturbance: Callable[[float, np.ndarray], np.ndarray] | None = None,
+    torque_limit: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. 19 in closed loop, exact between samples (the controller's ZOH at ``dt``).
+
+    ``disturbance(t, x)`` is a matched torque (N·m, shape (2,)) added to the input after
+    saturation (eq. 36). Returns (t (N,), x (N, 6), u (N, 2)) with N = duration/dt + 1.
+    """
+    Phi, Gam = discretize(A, B, dt)
+    n = round(duration / dt)
+    t = np.arange(n + 1) * dt
+    xs, us = np.zeros((n + 1, 6)), np.zeros((n + 1, 2))
+    x = np.asarray(x0, dtype=float).copy()
+    zero = np.zeros(6)
+    for k in range(n + 1):
+        xs[k] = x
+        r = zero if reference is None else reference(t[k])
+        u = np.asarray(controller(t[k], x, r), dtype=float)
+        if torque_limit is not None:
+            u = np.clip(u, -torque_limit, torque_limit)
+        us[k] = u
+        w = u if disturbance is None else u + disturbance(t[k], x)
+        x = Phi @ x + Gam @ w
+    return t, xs, us

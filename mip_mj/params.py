@@ -70,7 +70,7 @@ class MipParams:
         """
         unknown = set(factors) - {f.name for f in dataclasses.fields(self)}
         if unknown:
-            raise ValueError(f"unknown parameter(s) {sorted(unknown)}; known: {TABLE1 + ('g', 'I_y')}")
+            raise ValueError(f"unknown parameter(s) {sorted(unknown)}; known: {(*TABLE1, 'g', 'I_y')}")
         changes = {}
         for name, k in factors.items():
             base = getattr(self, name) if name != "I_y" else self.roll_inertia

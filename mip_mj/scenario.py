@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from mip_mj.params import TABLE1, MipParams
 
-PARAM_NAMES = TABLE1 + ("g", "I_y")
+PARAM_NAMES = (*TABLE1, "g", "I_y")
 STATE_KEYS = ("x", "x_dot", "psi", "psi_dot", "phi", "phi_dot")
 MAX_YAML_BYTES = 1_000_000
 MAX_YAML_NODES = 20_000  # bounds alias expansion ("billion laughs")

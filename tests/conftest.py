@@ -7,7 +7,7 @@ from mip_mj.params import NOMINAL
 DRAW_SEEDS = (1, 2, 3)
 
 
-@pytest.fixture(params=("nominal",) + DRAW_SEEDS, ids=lambda s: f"params-{s}")
+@pytest.fixture(params=("nominal", *DRAW_SEEDS), ids=lambda s: f"params-{s}")
 def params(request):
     return NOMINAL if request.param == "nominal" else NOMINAL.randomized(request.param, 0.25)
 

@@ -15,7 +15,7 @@ def _sim(params, x0, torque=(0.0, 0.0), pulse=0.0, t_end=0.6):
     d = mujoco.MjData(m)
     sm = StateMap(m)
     sm.write(d, np.asarray(x0, float))
-    n = int(round(t_end / m.opt.timestep))
+    n = round(t_end / m.opt.timestep)
     t, xs, x = np.zeros(n), np.zeros((n, 6)), np.zeros(6)
     for i in range(n):
         d.ctrl[:] = torque if d.time < pulse - 1e-12 else (0.0, 0.0)
@@ -115,7 +115,7 @@ def test_state_mapping_round_trips(state):
     sm.write(d, np.array(state))
     assert np.allclose(sm.read(d, np.zeros(6)), state, atol=1e-12)
     # and the wheels roll without slip at the written state: contact points at rest
-    for name, side in (("right_wheel", -1), ("left_wheel", 1)):
+    for name, _side in (("right_wheel", -1), ("left_wheel", 1)):
         bid = m.body(name).id
         vel = np.zeros(6)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, bid, vel, 0)  # world frame
