@@ -61,7 +61,8 @@ def make_controller(scenario: Scenario, params: MipParams) -> controllers.Contro
     return controllers.make(spec.name, A, B, scenario.sim.control_period, **spec.params)
 
 
-_BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL)
+_BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADCTRL)
 
 
 def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | None = None) -> Trajectory:
@@ -118,6 +119,9 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
         traj.signals[k] = ctrl.signals
         if k == n_ctrl:
             traj.u[k] = traj.u[k - 1] if k else 0.0
+            break
+        if not (math.isfinite(cmd[0]) and math.isfinite(cmd[1])):
+            traj.status, traj.reason = "diverged", f"controller returned non-finite torque at t = {t:.3f} s"
             break
         np.clip(cmd, -limit, limit, out=u)
         data.ctrl[:] = u

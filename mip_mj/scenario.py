@@ -213,18 +213,23 @@ class Scenario(_Strict):
 
 
 # --- loading -----------------------------------------------------------------------------
-class _BoundedLoader(yaml.SafeLoader):
-    """SafeLoader (no Python-object tags) that caps the number of nodes it composes."""
+_BoundedLoader = yaml.SafeLoader  # no tags that build Python objects
 
-    def __init__(self, stream: str) -> None:
-        super().__init__(stream)
-        self._nodes = 0
 
-    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
-        self._nodes += 1
-        if self._nodes > MAX_YAML_NODES:
-            raise yaml.YAMLError(f"more than {MAX_YAML_NODES} values (alias expansion?)")
-        return super().construct_object(node, deep)
+def _check_expanded_size(doc: Any, limit: int = MAX_YAML_NODES) -> None:
+    """Refuse documents whose aliases expand to more than ``limit`` values ("billion
+    laughs"): PyYAML shares aliased objects, but validation and logging would walk them."""
+    count, stack = 0, [doc]
+    while stack:
+        obj = stack.pop()
+        count += 1
+        if count > limit:
+            raise yaml.YAMLError(f"more than {limit} values after alias expansion")
+        if isinstance(obj, dict):
+            stack.extend(obj.keys())
+            stack.extend(obj.values())
+        elif isinstance(obj, list):
+            stack.extend(obj)
 
 
 def _format(source: str, err: ValidationError) -> str:
@@ -281,6 +286,7 @@ def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scena
         raise ScenarioError(f"{src}: file larger than {MAX_YAML_BYTES} bytes")
     try:
         doc = yaml.load(raw.decode("utf-8"), Loader=_BoundedLoader)
+        _check_expanded_size(doc)
     except UnicodeDecodeError:
         raise ScenarioError(f"{src}: not UTF-8 text") from None
     except yaml.YAMLError as e:

@@ -1,0 +1,104 @@
+"""``python -m mip_mj.run SCENARIO.yaml``: run one episode, print its verdict and metrics,
+write its logs. Exit code 0 when the success criteria hold, 1 when not, 2 for bad input."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from mip_mj import scenario as scenario_mod
+from mip_mj.episode import episode_params, make_controller, simulate
+from mip_mj.logs import npz
+from mip_mj.outcome import evaluate
+from mip_mj.output import unique_stem, write_atomic
+from mip_mj.scenario import Scenario, ScenarioError
+from mip_mj.summary import as_json, side_by_side, text
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m mip_mj.run", description=__doc__)
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--out", help="output folder (default: the scenario's logging.out, 'logs')")
+    p.add_argument("--seed", type=int, help="episode seed (randomization, noise); overrides the scenario's")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set sim.duration=60 (repeatable)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--no-mcap", action="store_true", help="do not write the MCAP log")
+    p.add_argument("--no-rerun", action="store_true", help="do not write the Rerun .rrd log")
+    p.add_argument("--compare", metavar="NAMES",
+                   help="comma-separated controllers to run on this scenario and show side by side (no logs)")
+    return p.parse_args(argv)
+
+
+def prepare(args: argparse.Namespace) -> Scenario:
+    """Load, override and check the scenario, the seed and the controller before any run."""
+    overrides = list(args.set)
+    if args.seed is not None:
+        overrides.append(f"seed={args.seed}")
+    sc = scenario_mod.load(args.scenario, overrides)
+    try:
+        make_controller(sc, episode_params(sc, sc.seed))
+    except ValueError as e:
+        raise ScenarioError(f"{sc.source}: controller: {e}") from None
+    return sc
+
+
+def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
+    records = []
+    for name in names:
+        try:
+            variant = sc.model_copy(update={"controller": scenario_mod.ControllerSpec(name=name)})
+            make_controller(variant, variant.base_params())
+        except ValueError as e:
+            raise ScenarioError(f"--compare: {e}") from None
+        traj = simulate(variant)
+        records.append(as_json(variant, traj, evaluate(variant, traj), []))
+    if as_json_out:
+        print(json.dumps(records, indent=2))
+    else:
+        print(f"scenario {sc.name} ({sc.source}), seed {sc.seed}")
+        print(side_by_side(records))
+    return 0 if all(r["success"] for r in records) else 1
+
+
+def write_logs(sc: Scenario, traj, record: dict, out_dir: Path, mcap: bool, rerun: bool) -> list[str]:
+    """The episode's files under ``out_dir``, each written atomically and never overwritten."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    suffixes = (".npz", ".json")
+    stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
+    meta = {"scenario": sc.model_dump(mode="json"), "seed": sc.seed, "params": traj.meta["params"],
+            "status": traj.status, "reason": traj.reason}
+    files = [stem.with_suffix(s) for s in suffixes]
+    write_atomic(files[0], lambda p: npz.write(p, traj, meta))
+    record["files"] = [str(f) for f in files]
+    write_atomic(files[1], lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))
+    return record["files"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        sc = prepare(args)
+        if args.compare:
+            return compare(sc, [n.strip() for n in args.compare.split(",") if n.strip()], args.json)
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    traj = simulate(sc)
+    outcome = evaluate(sc, traj)
+    record = as_json(sc, traj, outcome, [])
+    out_dir = Path(args.out or sc.logging.out)
+    try:
+        write_logs(sc, traj, record, out_dir, sc.logging.mcap and not args.no_mcap,
+                   sc.logging.rerun and not args.no_rerun)
+    except OSError as e:
+        print(f"error: cannot write logs in {out_dir}: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(record, indent=2) if args.json else text(record))
+    return 0 if outcome.success else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
