@@ -8,6 +8,7 @@ The episode is a pure function of (scenario, parameter set, seed).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -17,7 +18,7 @@ import controllers
 from mip_mj.disturbance import Disturbances
 from mip_mj.linear import state_space
 from mip_mj.params import MipParams
-from mip_mj.plant import MODEL_PATH, STATE_NAMES, StateMap, compile_model
+from mip_mj.plant import MODEL_PATH, STATE_NAMES, StateMap, model_spec
 from mip_mj.scenario import Scenario
 from mip_mj.trajectory import Trajectory
 
@@ -65,14 +66,25 @@ _BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujo
         mujoco.mjtWarning.mjWARN_BADCTRL)
 
 
-def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | None = None) -> Trajectory:
+#: Called as ``sink(traj, i0, i1)`` when samples i0:i1 of the (preallocated) trajectory are final.
+ChunkSink = Callable[[Trajectory, int, int], None]
+
+
+def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
+             sink: ChunkSink | None = None, chunk_seconds: float = 1.0,
+             on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None) -> Trajectory:
     """Run one episode. ``params`` defaults to :func:`episode_params`; ``seed`` to the
-    scenario's. Falls and divergence end the episode early with ``status``/``reason``."""
+    scenario's. Falls and divergence end the episode early with ``status``/``reason``.
+
+    ``on_model(model, traj)`` is called once the model is compiled (a logger opens its file);
+    ``sink`` receives each ``chunk_seconds`` of finished samples while the episode runs."""
     seed = scenario.seed if seed is None else seed
     params = episode_params(scenario, seed) if params is None else params
     seeds = Seeds.from_seed(seed)
     sim = scenario.sim
-    model = compile_model(params, scenario.model_path() or MODEL_PATH, timestep=sim.timestep)
+    spec = model_spec(params, scenario.model_path() or MODEL_PATH)
+    spec.option.timestep = sim.timestep
+    model = spec.compile()
     data = mujoco.MjData(model)
     smap = StateMap(model)
     ctrl = make_controller(scenario, params)
@@ -87,14 +99,21 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     fall = scenario.success.fall_angle
 
     traj = Trajectory.allocate(n_ctrl + 1, model.nq, ctrl.signal_names)
-    traj.meta.update(seed=seed, params=params.as_dict(), controller=ctrl.name)
+    traj.meta.update(seed=seed, params=params.as_dict(), controller=ctrl.name, mjcf=spec.to_xml())
     initial = np.array([getattr(scenario.initial, k) for k in STATE_NAMES])
     smap.write(data, initial)
+    if on_model is not None:
+        on_model(model, traj)
+    every = max(1, round(chunk_seconds / sim.control_period))
+    written = 0
 
     x, r, meas = np.zeros(6), np.zeros(6), np.zeros(6)
     u = np.zeros(2)
     dvec = np.zeros(8)
     for k in range(n_ctrl + 1):
+        if sink is not None and k - written >= every:
+            sink(traj, written, k)
+            written = k
         t = k * sim.control_period
         smap.read(data, x)
         traj.t[k] = t
@@ -142,6 +161,8 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
             traj.status = "diverged"
             traj.reason = f"MuJoCo instability warning near t = {data.time:.3f} s"
             break
+    if sink is not None and traj.n > written:
+        sink(traj, written, traj.n)
     out = traj.truncated()
     out.meta["model"] = model
     return out

@@ -8,9 +8,14 @@ import json
 import sys
 from pathlib import Path
 
+import mujoco
+
+import mip_mj
 from mip_mj import scenario as scenario_mod
 from mip_mj.episode import episode_params, make_controller, simulate
+from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import npz
+from mip_mj.logs import rerun as rerun_log
 from mip_mj.outcome import evaluate
 from mip_mj.output import unique_stem, write_atomic
 from mip_mj.scenario import Scenario, ScenarioError
@@ -63,18 +68,35 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
     return 0 if all(r["success"] for r in records) else 1
 
 
-def write_logs(sc: Scenario, traj, record: dict, out_dir: Path, mcap: bool, rerun: bool) -> list[str]:
-    """The episode's files under ``out_dir``, each written atomically and never overwritten."""
+def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool) -> tuple:
+    """Run the episode, streaming the MCAP while it runs; then write the .rrd, the .npz
+    trajectory and the .json summary. Every file is written under a temporary name and
+    renamed when complete; nothing existing is overwritten."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    suffixes = (".npz", ".json")
+    suffixes = (".json", ".npz") + ((".mcap",) if mcap else ()) + ((".rrd",) if rerun else ())
     stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
-    meta = {"scenario": sc.model_dump(mode="json"), "seed": sc.seed, "params": traj.meta["params"],
-            "status": traj.status, "reason": traj.reason}
-    files = [stem.with_suffix(s) for s in suffixes]
-    write_atomic(files[0], lambda p: npz.write(p, traj, meta))
-    record["files"] = [str(f) for f in files]
-    write_atomic(files[1], lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))
-    return record["files"]
+    files = {s: stem.with_name(stem.name + s) for s in suffixes}
+    params = episode_params(sc, sc.seed)
+    meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
+            "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
+                    "source": sc.source}}
+    sink = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances)) if mcap else None
+    try:
+        traj = simulate(sc, params, sink=sink, on_model=sink.open if sink else None)
+        if sink:
+            sink.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
+    except BaseException:
+        if sink and hasattr(sink, "f"):
+            sink.abort()
+        raise
+    outcome = evaluate(sc, traj)
+    record = as_json(sc, traj, outcome, [str(f) for f in files.values()])
+    if rerun:
+        rerun_log.write(files[".rrd"], traj, traj.meta["model"])
+    npz_meta = {**meta, "status": traj.status, "reason": traj.reason}
+    write_atomic(files[".npz"], lambda p: npz.write(p, traj, npz_meta))
+    write_atomic(files[".json"], lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))
+    return traj, outcome, record
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,16 +108,15 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    traj = simulate(sc)
-    outcome = evaluate(sc, traj)
-    record = as_json(sc, traj, outcome, [])
     out_dir = Path(args.out or sc.logging.out)
     try:
-        write_logs(sc, traj, record, out_dir, sc.logging.mcap and not args.no_mcap,
-                   sc.logging.rerun and not args.no_rerun)
+        traj, outcome, record = run_logged(sc, out_dir, sc.logging.mcap and not args.no_mcap,
+                                           sc.logging.rerun and not args.no_rerun)
     except OSError as e:
         print(f"error: cannot write logs in {out_dir}: {e}", file=sys.stderr)
         return 2
+    if traj.status != "ok":
+        print(f"episode {traj.status}: {traj.reason} (the logs hold the run up to there)", file=sys.stderr)
     print(json.dumps(record, indent=2) if args.json else text(record))
     return 0 if outcome.success else 1
 
