@@ -10,6 +10,7 @@ import controllers
 from mip_mj import run
 from mip_mj.disturbance import Disturbances
 from mip_mj.episode import simulate
+from mip_mj.logs import mcap as mcap_log
 from mip_mj.plant import compile_model
 from mip_mj.scenario import validate
 
@@ -90,8 +91,11 @@ def test_fall_ends_the_episode_with_a_reason_and_a_valid_log(tmp_path, capsys):
     rec = json.loads(capsys.readouterr().out)
     assert rc == 1 and rec["status"] == "fallen" and "fall_angle" in rec["reason"]
     assert rec["duration"] < 5.0
-    npz = np.load(rec["files"][0])
-    assert npz["t"][-1] == pytest.approx(rec["duration"])
+    files = {f.rsplit(".", 1)[1]: f for f in rec["files"]}
+    assert np.load(files["npz"])["t"][-1] == pytest.approx(rec["duration"])
+    log = mcap_log.read(files["mcap"])  # the MCAP of a fallen run is complete and readable
+    assert log.complete and log.metadata["result"]["status"] == "fallen"
+    assert log.topics["/mip/state"]["t"][-1] == pytest.approx(rec["duration"])
 
 
 def test_divergence_is_reported_not_raised():

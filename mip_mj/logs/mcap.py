@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 from foxglove.messages import FrameTransform, Quaternion, Timestamp, Vector3
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 import mip_mj
@@ -214,10 +214,11 @@ def read(path: str | Path) -> McapLog:
 
 def _read_truncated(f: IO[bytes], take, log: McapLog) -> None:
     from mcap.records import Attachment, Channel, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
 
     schemas, channels = {}, {}
     try:
-        for rec in NonSeekingReader(f, validate_crcs=False).iter_records():
+        for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
             if isinstance(rec, Schema):
                 schemas[rec.id] = rec
             elif isinstance(rec, Channel):

@@ -1,0 +1,142 @@
+"""MCAP and Rerun logs read back and compared with what was simulated; crash recovery."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+
+from mip_mj import replay, run
+from mip_mj.episode import simulate
+from mip_mj.logs import mcap as mcap_log
+from mip_mj.plant import STATE_NAMES
+from mip_mj.scenario import load
+
+ROOT = Path(__file__).resolve().parent.parent
+RERUN = str(Path(sys.executable).with_name("rerun"))
+
+
+@pytest.fixture(scope="module")
+def logged(tmp_path_factory):
+    out = tmp_path_factory.mktemp("logs")
+    argv = [str(ROOT / "scenarios" / "disturbance.yaml"), "--out", str(out), "--json", "--set", "sim.duration=6",
+            "--set", "success.max_final_position_error=0.5"]
+    rc = run.main(argv)
+    files = sorted(out.iterdir())
+    sc = load(ROOT / "scenarios" / "disturbance.yaml", ["sim.duration=6"])
+    return rc, {p.suffix: p for p in files}, simulate(sc)
+
+
+def test_mcap_states_equal_the_simulation(logged):
+    rc, files, traj = logged
+    assert rc == 0 and set(files) == {".json", ".npz", ".mcap", ".rrd"}
+    log = mcap_log.read(files[".mcap"])
+    assert log.complete
+    st = log.topics["/mip/state"]
+    assert np.array_equal(st["t"], traj.t)
+    assert np.array_equal(np.column_stack([st[k] for k in STATE_NAMES]), traj.state)
+    ctl = log.topics["/mip/control"]
+    assert np.array_equal(ctl["T1"], traj.u[:, 0]) and np.array_equal(ctl["s_1"], traj.signals[:, 4])
+    dist = log.topics["/mip/disturbance"]
+    on = dist["t"][dist["wheel_T1"] != 0]
+    assert on.min() == pytest.approx(4.5) and on.max() == pytest.approx(5.499)
+    assert set(log.tf) == {"chassis", "right_wheel", "left_wheel"}
+    assert np.allclose(log.tf["chassis"]["translation"], traj.qpos[:, :3])
+    # metadata and attachment
+    assert log.metadata["params"]["M_b"] == 0.502 and log.metadata["run"]["seed"] == 0
+    assert log.metadata["scenario"]["disturbances"][0]["magnitude"] == 1.0
+    assert b"<mujoco" in log.attachments["model.xml"]
+
+
+def test_mcap_messages_validate_against_their_schemas(logged):
+    from mcap.reader import make_reader
+
+    with open(logged[1][".mcap"], "rb") as f:
+        reader = make_reader(f)
+        seen = set()
+        for schema, channel, message in reader.iter_messages():
+            if channel.message_encoding != "json":
+                assert schema.name == "foxglove.FrameTransform" and schema.encoding == "protobuf"
+                continue
+            if channel.topic not in seen or message.sequence % 997 == 0:
+                jsonschema.validate(json.loads(message.data), json.loads(schema.data))
+                seen.add(channel.topic)
+    assert seen == {"/mip/state", "/mip/control", "/mip/reference", "/mip/disturbance"}
+
+
+def test_rerun_verifies_the_rrd(logged):
+    r = subprocess.run([RERUN, "rrd", "verify", str(logged[1][".rrd"])], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+def test_replay_of_the_mcap_rebuilds_the_same_series(logged, tmp_path):
+    rc, files, traj = logged
+    rebuilt, model = replay.trajectory_from_mcap(mcap_log.read(files[".mcap"]))
+    for name in ("t", "state", "u", "u_cmd", "reference", "disturbance", "signals"):
+        assert np.array_equal(getattr(rebuilt, name), getattr(traj, name)), name
+    assert rebuilt.signal_names == traj.signal_names
+    assert np.allclose(rebuilt.qpos, traj.qpos, atol=1e-12)
+    out = tmp_path / "replayed.rrd"
+    assert replay.main([str(files[".mcap"]), "--save", str(out)]) == 0
+    r = subprocess.run([RERUN, "rrd", "verify", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    # the same entities (series and 3D) as the direct recording
+    def entities(p):
+        txt = subprocess.run([RERUN, "rrd", "stats", str(p)], capture_output=True, text=True).stdout
+        return {w for w in txt.split() if w.startswith("/world") or w.startswith("/state") or w.startswith("/control")}
+    assert entities(out) == entities(files[".rrd"])
+    assert replay.main([str(files[".mcap"]), "--save", str(out)]) == 2  # never overwrites
+
+
+def test_replay_without_display_says_what_to_do(logged, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert replay.main([str(logged[1][".mcap"])]) == 2
+    assert "--save" in capsys.readouterr().err
+
+
+KILLED = textwrap.dedent("""
+    import sys
+    from pathlib import Path
+    from mip_mj.episode import simulate
+    from mip_mj.logs.mcap import McapSink
+    from mip_mj.scenario import load
+    sc = load(sys.argv[1], ["sim.duration=60"])
+    sink = McapSink(Path(sys.argv[2]), {"run": {"seed": 0}}, True)
+    def chunk(traj, i0, i1):
+        sink(traj, i0, i1)
+        print(f"{traj.t[i1 - 1]:.6f}", flush=True)
+    simulate(sc, sink=chunk, on_model=sink.open)
+""")
+
+
+def test_killed_run_loses_at_most_one_second(tmp_path):
+    target = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([sys.executable, "-c", KILLED, str(ROOT / "scenarios" / "disturbance.yaml"),
+                             str(target)], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    last = 0.0
+    for line in proc.stdout:
+        last = float(line)
+        if last >= 3.0:
+            break
+    os.kill(proc.pid, signal.SIGKILL)  # somewhere inside the next simulated second
+    proc.wait()
+    assert not target.exists()  # never renamed: incomplete
+    parts = list(tmp_path.glob(".killed.mcap.part-*"))
+    assert len(parts) == 1
+    log = mcap_log.read(parts[0])
+    assert not log.complete
+    t = log.topics["/mip/state"]["t"]
+    assert t[0] == 0.0 and np.allclose(np.diff(t), 0.001)
+    assert t[-1] >= last - 1e-9  # everything up to the last flush survived: < 1 s lost
+    ref = simulate(load(ROOT / "scenarios" / "disturbance.yaml", ["sim.duration=60"]))
+    n = len(t)
+    assert np.array_equal(np.column_stack([log.topics["/mip/state"][k] for k in STATE_NAMES]), ref.state[:n])
+    rebuilt, _ = replay.trajectory_from_mcap(log)
+    assert rebuilt.status == "truncated" and rebuilt.n == n
