@@ -76,8 +76,8 @@ def test_rerun_verifies_the_rrd(logged):
 
 
 def test_replay_of_the_mcap_rebuilds_the_same_series(logged, tmp_path):
-    rc, files, traj = logged
-    rebuilt, model = replay.trajectory_from_mcap(mcap_log.read(files[".mcap"]))
+    _rc, files, traj = logged
+    rebuilt, _model = replay.trajectory_from_mcap(mcap_log.read(files[".mcap"]))
     for name in ("t", "state", "u", "u_cmd", "reference", "disturbance", "signals"):
         assert np.array_equal(getattr(rebuilt, name), getattr(traj, name)), name
     assert rebuilt.signal_names == traj.signal_names
