@@ -70,6 +70,7 @@ class UnitVectorSMC(Controller):
         self.P = P / gamma_eigs[-1]  # normalise: λ_max(2BᵀPB) = 1
         self.Q_lyap = QL / gamma_eigs[-1]
         self.S = 2 * self.B.T @ self.P  # s = S e
+        self._KS = np.vstack([self.K, self.S])  # one product gives u_eq and s
         self.alpha, self.beta, self.epsilon, self.k = alpha, beta, epsilon, k
         self.boundary_layer = boundary_layer
         self._e = np.zeros(6)
@@ -103,17 +104,12 @@ class UnitVectorSMC(Controller):
     def __call__(self, t: float, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         e, u, sig = self._e, self._u, self.signals
         np.subtract(x, r, out=e)
-        u_eq = -(self.K @ e)  # eq. 45
-        s = self.S @ e
-        s_norm = math.hypot(s[0], s[1])
-        gamma = self.gain(math.sqrt(e @ e))
-        denom = s_norm + self.boundary_layer
+        k1, k2, s1, s2 = (self._KS @ e).tolist()  # K e and s = 2BᵀP e (eq. 38)
+        gamma = self.gain(math.sqrt(float(e @ e)))
+        denom = math.hypot(s1, s2) + self.boundary_layer
         scale = -gamma / denom if denom > 0 else 0.0  # eq. 39 (unit vector when δ = 0)
-        u[0] = u_eq[0] + scale * s[0]
-        u[1] = u_eq[1] + scale * s[1]
-        sig[0], sig[1] = u_eq[0], u_eq[1]
-        sig[2], sig[3] = scale * s[0], scale * s[1]
-        sig[4], sig[5], sig[6] = s[0], s[1], gamma
+        u[0], u[1] = -k1 + scale * s1, -k2 + scale * s2  # eq. 33: u_eq (eq. 45) + u_sw
+        sig[:] = (-k1, -k2, scale * s1, scale * s2, s1, s2, gamma)
         return u
 
     def closed_loop_poles(self) -> np.ndarray:

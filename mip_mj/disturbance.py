@@ -48,6 +48,22 @@ class Disturbances:
     def __bool__(self) -> bool:
         return bool(self.items)
 
+    def blocks(self, n_ctrl: int, ratio: int) -> list[bool]:
+        """For each control period k (physics steps k·ratio … (k+1)·ratio − 1): whether the
+        applied disturbance must be (re)computed in it: a window opens or closes there, or
+        an active disturbance varies in time (noise; body-frame torques and forces, whose
+        world direction turns with the body)."""
+        touch = np.zeros(n_ctrl * ratio + 1, dtype=bool)
+        for d, (on, off, _) in zip(self.items, self.windows, strict=True):
+            touch[min(on, len(touch) - 1)] = True
+            touch[min(off, len(touch) - 1)] = True
+            varies = d.shape == "noise" or d.target == "body_force" or (
+                d.target == "body_torque" and d.axis != "yaw")
+            if varies:
+                touch[on:off] = True
+        touch[0] = True
+        return touch[: n_ctrl * ratio].reshape(n_ctrl, ratio).any(axis=1).tolist()
+
     def edges(self, i0: int, i1: int) -> np.ndarray:
         """Switching step indices strictly inside (i0, i1)."""
         e = self._edges

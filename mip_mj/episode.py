@@ -45,12 +45,13 @@ def episode_params(scenario: Scenario, seed: int) -> MipParams:
     return base.randomized(Seeds.from_seed(seed).params, rnd.fraction, rnd.names)
 
 
-def reference_at(scenario: Scenario, t: float, out: np.ndarray) -> np.ndarray:
-    """The reference state at time t: position and heading steps, zero rates and tilt."""
+def reference_table(scenario: Scenario, t: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """The reference state at times ``t`` (N,) into ``out`` (N, 6): position and heading
+    steps, zero rates and tilt."""
     ref = scenario.reference
     out[:] = 0.0
-    out[0] = ref.x.value if t >= ref.x.start else 0.0
-    out[2] = ref.psi.value if t >= ref.psi.start else 0.0
+    out[:, 0] = np.where(t >= ref.x.start, ref.x.value, 0.0)
+    out[:, 2] = np.where(t >= ref.psi.start, ref.psi.value, 0.0)
     return out
 
 
@@ -60,10 +61,6 @@ def make_controller(scenario: Scenario, params: MipParams) -> controllers.Contro
     A, B = state_space(scenario.base_params())
     spec = scenario.controller
     return controllers.make(spec.name, A, B, scenario.sim.control_period, **spec.params)
-
-
-_BAD = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-        mujoco.mjtWarning.mjWARN_BADCTRL)
 
 
 #: Called as ``sink(traj, i0, i1)`` when samples i0:i1 of the (preallocated) trajectory are final.
@@ -94,7 +91,6 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     n_ctrl = round(sim.duration / sim.control_period)
     dist = Disturbances(scenario.disturbances, model, n_ctrl * ratio, np.random.default_rng(seeds.disturbance))
     noise_std = np.array([scenario.sensor_noise.std.get(k, 0.0) for k in STATE_NAMES])
-    sensor_rng = np.random.default_rng(seeds.sensor) if noise_std.any() else None
     limit = scenario.actuator.torque_limit
     fall = scenario.success.fall_angle
 
@@ -107,59 +103,58 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     every = max(1, round(chunk_seconds / sim.control_period))
     written = 0
 
-    x, r, meas = np.zeros(6), np.zeros(6), np.zeros(6)
-    u = np.zeros(2)
-    dvec = np.zeros(8)
+    # Everything that does not depend on the state is computed before the loop.
+    traj.t[:] = np.arange(n_ctrl + 1) * sim.control_period
+    reference_table(scenario, traj.t, traj.reference)
+    apply_at = dist.blocks(n_ctrl, ratio) if dist else [False] * n_ctrl
+    noise = (noise_std * np.random.default_rng(seeds.sensor).standard_normal((n_ctrl + 1, 6))
+             if noise_std.any() else None)
+    step = mujoco.mj_step
     for k in range(n_ctrl + 1):
         if sink is not None and k - written >= every:
             sink(traj, written, k)
             written = k
-        t = k * sim.control_period
-        smap.read(data, x)
-        traj.t[k] = t
-        traj.state[k] = x
+        t = float(traj.t[k])
+        x = smap.read(data, traj.state[k])
         traj.qpos[k] = data.qpos
         traj.n = k + 1
-        if not all(map(math.isfinite, x)):
-            traj.status, traj.reason = "diverged", f"non-finite state at t = {t:.3f} s"
+        phi = x[4]
+        if not abs(phi) <= fall:  # also catches NaN
+            traj.status = "fallen" if math.isfinite(phi) else "diverged"
+            traj.reason = (f"|phi| = {abs(phi):.3f} rad > fall_angle {fall} at t = {t:.3f} s"
+                           if math.isfinite(phi) else f"non-finite state at t = {t:.3f} s")
             break
-        if abs(x[4]) > fall:
-            traj.status, traj.reason = "fallen", f"|phi| = {abs(x[4]):.3f} rad > fall_angle {fall} at t = {t:.3f} s"
-            break
-        if sensor_rng is not None:
-            np.add(x, noise_std * sensor_rng.standard_normal(6), out=meas)
-        else:
-            meas[:] = x
-        reference_at(scenario, t, r)
-        cmd = ctrl(t, meas, r)
+        meas = x if noise is None else x + noise[k]
         traj.measured[k] = meas
-        traj.reference[k] = r
+        cmd = ctrl(t, meas, traj.reference[k])
         traj.u_cmd[k] = cmd
         traj.signals[k] = ctrl.signals
         if k == n_ctrl:
             traj.u[k] = traj.u[k - 1] if k else 0.0
             break
-        if not (math.isfinite(cmd[0]) and math.isfinite(cmd[1])):
+        T1, T2 = float(cmd[0]), float(cmd[1])
+        if not (math.isfinite(T1) and math.isfinite(T2)):
             traj.status, traj.reason = "diverged", f"controller returned non-finite torque at t = {t:.3f} s"
             break
-        np.clip(cmd, -limit, limit, out=u)
-        data.ctrl[:] = u
-        traj.u[k] = u
+        T1, T2 = min(max(T1, -limit), limit), min(max(T2, -limit), limit)  # saturation
+        data.ctrl[0], data.ctrl[1] = T1, T2
+        traj.u[k] = (T1, T2)
         i0 = k * ratio
-        if dist:
-            dvec[:] = dist.apply(data, i0)
-            traj.disturbance[k] = dvec
-            start = i0
+        if apply_at[k]:  # a disturbance switches, or varies, inside this control period
+            traj.disturbance[k] = dist.apply(data, i0)
+            begin = i0
             for e in dist.edges(i0, i0 + ratio):
-                mujoco.mj_step(model, data, int(e - start))
+                step(model, data, int(e - begin))
                 dist.apply(data, int(e))
-                start = int(e)
-            mujoco.mj_step(model, data, int(i0 + ratio - start))
+                begin = int(e)
+            step(model, data, i0 + ratio - begin)
         else:
-            mujoco.mj_step(model, data, ratio)
-        if any(data.warning[w].number for w in _BAD):
+            if dist:
+                traj.disturbance[k] = dist.value
+            step(model, data, ratio)
+        if data.time < t + 0.5 * sim.control_period:  # MuJoCo resets the data when it diverges
             traj.status = "diverged"
-            traj.reason = f"MuJoCo instability warning near t = {data.time:.3f} s"
+            traj.reason = f"MuJoCo instability (bad qacc/qpos/qvel) after t = {t:.3f} s"
             break
     if sink is not None and traj.n > written:
         sink(traj, written, traj.n)

@@ -88,29 +88,33 @@ class StateMap:
         self._qadr_l = int(model.jnt_qposadr[model.joint("left_wheel").id])
         self._vadr_r = int(model.jnt_dofadr[model.joint("right_wheel").id])
         self._vadr_l = int(model.jnt_dofadr[model.joint("left_wheel").id])
-        self._rot = np.zeros(9)
 
     def read(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
-        """Write the paper's 6-state of ``data`` into ``out`` (shape (6,)) and return it."""
-        qpos, qvel, rot = data.qpos, data.qvel, self._rot
-        mujoco.mju_quat2Mat(rot, qpos[3:7])
+        """Write the paper's 6-state of ``data`` into ``out`` (shape (6,)) and return it.
+
+        Plain float arithmetic on the chassis quaternion (this runs every control step)."""
+        px, py, _, qw, qx, qy, qz = data.qpos[:7].tolist()
+        vx, vy, _, w0, w1, w2 = data.qvel[:6].tolist()
+        # Body rotation matrix entries from the (unit) quaternion, body→world.
+        r00, r10 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz)
+        r01, r11, r21 = 2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz + qw * qx)
+        r02, r12, r22 = 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy)
+        r20 = 2 * (qx * qz - qw * qy)
         # Heading: the body's forward axis projected on the floor.
-        fx, fy = rot[0], rot[3]
-        n = math.hypot(fx, fy)
-        fx, fy = fx / n, fy / n
-        # Body up axis (third column), resolved along the heading and the vertical.
-        ux, uy, uz = rot[2], rot[5], rot[8]
-        # World angular velocity = rot @ local angular velocity (free joint: local frame).
-        wl0, wl1, wl2 = qvel[3], qvel[4], qvel[5]
-        wx = rot[0] * wl0 + rot[1] * wl1 + rot[2] * wl2
-        wy = rot[3] * wl0 + rot[4] * wl1 + rot[5] * wl2
-        wz = rot[6] * wl0 + rot[7] * wl1 + rot[8] * wl2
-        out[X] = qpos[0] * fx + qpos[1] * fy
-        out[XDOT] = qvel[0] * fx + qvel[1] * fy
-        out[PSI] = math.atan2(fy, fx)
-        out[PSIDOT] = wz
-        out[PHI] = math.atan2(ux * fx + uy * fy, uz)
-        out[PHIDOT] = -fy * wx + fx * wy  # along the axle direction (-fy, fx, 0)
+        n = math.hypot(r00, r10)
+        fx, fy = r00 / n, r10 / n
+        # World angular velocity = R @ local angular velocity (free joint: local frame).
+        wx = r00 * w0 + r01 * w1 + r02 * w2
+        wy = r10 * w0 + r11 * w1 + r12 * w2
+        wz = r20 * w0 + r21 * w1 + r22 * w2
+        out[:] = (
+            px * fx + py * fy,  # x along the heading
+            vx * fx + vy * fy,  # ẋ
+            math.atan2(fy, fx),  # ψ
+            wz,  # ψ̇: about the world vertical
+            math.atan2(r02 * fx + r12 * fy, r22),  # φ: body up axis tilted towards the heading
+            -fy * wx + fx * wy,  # φ̇: about the axle direction (−fy, fx, 0)
+        )
         return out
 
     def write(self, data: mujoco.MjData, state: np.ndarray) -> None:

@@ -86,7 +86,7 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool) -> tuple:
         if sink:
             sink.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
     except BaseException:
-        if sink and hasattr(sink, "f"):
+        if sink:
             sink.abort()
         raise
     outcome = evaluate(sc, traj)

@@ -33,10 +33,13 @@ from typing import IO, Any
 
 import mujoco
 import numpy as np
+import orjson
+import foxglove
+from foxglove.channels import FrameTransformChannel
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from foxglove.messages import FrameTransform, Quaternion, Timestamp, Vector3
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
 
 import mip_mj
 from mip_mj.plant import STATE_NAMES
@@ -68,69 +71,66 @@ def _ts(t: float) -> Timestamp:
 
 
 class McapSink:
-    """Streams an episode into ``path`` while it runs (see the module docstring)."""
+    """Streams an episode into ``path`` while it runs (see the module docstring).
+
+    Written with foxglove-sdk's MCAP writer (a Rust core: ~10x faster per message than the
+    pure-Python ``mcap`` writer here, and it encodes Foxglove's protobuf schemas itself).
+    """
 
     def __init__(self, path: Path, meta: dict[str, Any], with_disturbance: bool) -> None:
         self.path, self.meta, self.with_disturbance = path, meta, with_disturbance
         self.tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
         if path.exists():
             raise FileExistsError(f"{path} exists; not overwriting")
+        self.writer: foxglove.MCAPWriter | None = None
 
     def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
         """Start the file once the episode's model exists (``simulate(on_model=...)``)."""
-        meta, signal_names, with_disturbance = self.meta, traj.signal_names, self.with_disturbance
-        path = self.path
-        self.f: IO[bytes] = open(self.tmp, "xb")  # noqa: SIM115  (closed in close())
-        self.w = Writer(self.f, chunk_size=1 << 20, compression=CompressionType.ZSTD)
-        self.w.start(profile="", library=f"mip-mj {mip_mj.__version__}")
+        self.ctx = foxglove.Context()
+        opts = MCAPWriteOptions(chunk_size=1 << 20, compression=MCAPCompression.Zstd,
+                                profile="", compression_threads=0)
+        self.writer = foxglove.open_mcap(str(self.tmp), context=self.ctx, writer_options=opts)
         self.offsets, self.qadr = _wheel_geometry(model)
-        self.signal_names = signal_names
-        ch = {}
-        for topic, title, names in [
-            ("/mip/state", "mip.State", STATE_NAMES),
-            ("/mip/control", "mip.Control", control_names(signal_names)),
-            ("/mip/reference", "mip.Reference", STATE_NAMES),
-        ] + ([("/mip/disturbance", "mip.Disturbance", DISTURBANCE_NAMES)] if with_disturbance else []):
-            sid = self.w.register_schema(title, "jsonschema", _schema(title, names))
-            ch[topic] = self.w.register_channel(topic, "json", sid)
-        fs = FrameTransform.get_schema()
-        ch["/tf"] = self.w.register_channel("/tf", "protobuf",
-                                            self.w.register_schema(fs.name, fs.encoding, fs.data))
-        self.ch = ch
-        self.seq = 0
-        for name, record in meta.items():
-            self.w.add_metadata(name, {"json": json.dumps(record)})
-        self.w.add_attachment(create_time=time.time_ns(), log_time=0, name="model.xml",
-                              media_type="application/xml", data=traj.meta["mjcf"].encode())
-
-    def _msg(self, topic: str, t_ns: int, data: bytes) -> None:
-        self.w.add_message(self.ch[topic], log_time=t_ns, data=data, publish_time=t_ns, sequence=self.seq)
-        self.seq += 1
+        cnames = control_names(traj.signal_names)
+        topics = [("/mip/state", "mip.State", STATE_NAMES, "state"),
+                  ("/mip/control", "mip.Control", cnames, "control"),
+                  ("/mip/reference", "mip.Reference", STATE_NAMES, "reference")]
+        if self.with_disturbance:
+            topics.append(("/mip/disturbance", "mip.Disturbance", DISTURBANCE_NAMES, "disturbance"))
+        self.channels = []
+        for topic, title, names, column in topics:
+            schema = foxglove.Schema(name=title, encoding="jsonschema", data=_schema(title, names))
+            ch = foxglove.Channel(topic, schema=schema, message_encoding="json", context=self.ctx)
+            self.channels.append((ch, names, column))
+        self.tf = FrameTransformChannel("/tf", context=self.ctx)
+        for name, record in self.meta.items():
+            self.writer.write_metadata(name, {"json": json.dumps(record)})
+        self.writer.attach(log_time=0, create_time=time.time_ns(), name="model.xml",
+                           media_type="application/xml", data=traj.meta["mjcf"].encode())
 
     def __call__(self, traj: Trajectory, i0: int, i1: int) -> None:
         """Log samples ``i0:i1`` of ``traj`` and flush them to disk."""
-        cnames = control_names(self.signal_names)
-        dist = "/mip/disturbance" in self.ch
-        for i in range(i0, i1):
-            t = float(traj.t[i])
-            ns = int(round(t * 1e9))
-            self._msg("/mip/state", ns, _json(t, STATE_NAMES, traj.state[i]))
-            ctrl = np.concatenate([traj.u[i], traj.u_cmd[i], traj.signals[i]])
-            self._msg("/mip/control", ns, _json(t, cnames, ctrl))
-            self._msg("/mip/reference", ns, _json(t, STATE_NAMES, traj.reference[i]))
-            if dist:
-                self._msg("/mip/disturbance", ns, _json(t, DISTURBANCE_NAMES, traj.disturbance[i]))
-            for frame in frame_transforms(traj.qpos[i], t, self.offsets, self.qadr):
-                self._msg("/tf", ns, frame.encode())
-        self.w.flush()  # close the chunk ...
-        self.f.flush()  # ... and hand it to the OS: a kill now loses nothing before i1
+        t = traj.t[i0:i1].tolist()
+        ns = [int(round(v * 1e9)) for v in t]
+        control = np.column_stack([traj.u[i0:i1], traj.u_cmd[i0:i1], traj.signals[i0:i1]])
+        columns = {"state": traj.state[i0:i1], "reference": traj.reference[i0:i1],
+                   "control": control, "disturbance": traj.disturbance[i0:i1]}
+        for ch, names, column in self.channels:
+            rows = columns[column].tolist()
+            for tk, nk, row in zip(t, ns, rows, strict=True):
+                ch.log(_encode(names, tk, row), log_time=nk)
+        qpos = traj.qpos[i0:i1]
+        for k in range(i1 - i0):
+            for frame in frame_transforms(qpos[k], t[k], self.offsets, self.qadr):
+                self.tf.log(frame, log_time=ns[k])
+        self.writer.flush()  # close the chunk and hand it to the OS: a kill loses nothing before i1
 
     def close(self, meta: dict[str, Any] | None = None) -> Path:
         """Finish the file and move it to its final name."""
+        assert self.writer is not None
         for name, record in (meta or {}).items():
-            self.w.add_metadata(name, {"json": json.dumps(record)})
-        self.w.finish()
-        self.f.close()
+            self.writer.write_metadata(name, {"json": json.dumps(record)})
+        self.writer.close()
         try:
             os.link(self.tmp, self.path)
         finally:
@@ -138,14 +138,16 @@ class McapSink:
         return self.path
 
     def abort(self) -> None:
-        self.f.close()
+        if self.writer is not None:
+            self.writer.close()
         self.tmp.unlink(missing_ok=True)
 
 
-def _json(t: float, names: tuple[str, ...], values: np.ndarray) -> bytes:
-    d = {"t": t}
-    d.update(zip(names, (float(v) if math.isfinite(v) else None for v in values), strict=True))
-    return json.dumps(d).encode()
+def _encode(names: tuple[str, ...], t: float, row: list[float]) -> bytes:
+    """One JSON message (orjson: shortest round-trip floats, NaN as null)."""
+    d = dict(zip(names, row, strict=True))
+    d["t"] = t
+    return orjson.dumps(d)
 
 
 def frame_transforms(qpos: np.ndarray, t: float, offsets: dict[str, np.ndarray],
