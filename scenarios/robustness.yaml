@@ -1,0 +1,27 @@
+# The paper's robustness claim as a statistic: H2-SMC on robots whose Table 1 parameters
+# each vary within +-25 % (Fig. 8), with the 1 N m matched disturbance of disturbance.yaml
+# (Fig. 9). The controller is designed on the nominal model. CI runs 64 episodes of it.
+# One episode i of the uniform sweep is exactly:
+#   python -m mip_mj.run scenarios/robustness.yaml --seed <its seed from results.csv>
+name: robustness
+description: H2-SMC, +-25 % on every Table 1 parameter, upright start, 1 N m matched pulse at 4.5 s.
+seed: 2024
+robot:
+  randomize: {fraction: 0.25}   # for single runs with --seed; the sweep section sets the draw
+sim: {duration: 12.0}
+controller:
+  name: h2smc
+  params: {epsilon: 0.75, k: 0.05, boundary_layer: 0.001}
+disturbances:
+  - {target: wheel_torque, shape: pulse, magnitude: 1.0, start: 4.5, duration: 1.0, split: [0.5, 0.5]}
+success:
+  max_abs_phi: 0.35
+  max_final_position_error: 0.05
+sweep:
+  method: uniform
+  fraction: 0.25
+  episodes: 64
+  min_success_rate: 0.95
+  max_p95_abs_phi_deg: 5.0
+  max_p95_settling_time: 8.0
+  keep_worst: 3

@@ -1,0 +1,126 @@
+"""Robustness sweeps: determinism across workers and executors, designs, resume, failures."""
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import controllers
+from mip_mj import run, sweep
+from mip_mj.params import TABLE1
+from mip_mj.scenario import Sweep, load
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = str(ROOT / "scenarios" / "robustness.yaml")
+SHORT = ["--set", "sim.duration=5.5", "--set", "sweep.keep_worst=1"]
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "w1"
+    rc = sweep.main([SCENARIO, "-n", "4", "--workers", "1", "--out", str(out), *SHORT])
+    return rc, out
+
+
+def test_sweep_writes_its_files(serial):
+    rc, out = serial
+    assert rc in (0, 1)
+    rows = _rows(out / "results.csv")
+    assert [int(r["index"]) for r in rows] == [0, 1, 2, 3]
+    assert set(TABLE1) | {"seed", "success", "reason", "phi_settling_time"} <= set(rows[0])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 4 and summary["complete"]
+    assert (out / "histograms.png").stat().st_size > 0 and (out / "success_over_parameters.png").exists()
+    assert len(list((out / "worst").glob("*.mcap"))) == 1 and len(list((out / "worst").glob("*.rrd"))) == 1
+    for r in rows:  # every drawn parameter stays inside ±25 %
+        nominal = load(SCENARIO).base_params()
+        for k in TABLE1:
+            assert abs(float(r[k]) / getattr(nominal, k) - 1) <= 0.25 + 1e-12
+
+
+def test_workers_do_not_change_results(serial, tmp_path):
+    out = tmp_path / "w2"
+    sweep.main([SCENARIO, "-n", "4", "--workers", "2", "--out", str(out), *SHORT])
+    assert (out / "results.csv").read_text() == (serial[1] / "results.csv").read_text()
+
+
+def test_a_uniform_episode_is_the_run_command_with_its_seed(serial, tmp_path, capsys):
+    row = _rows(serial[1] / "results.csv")[2]
+    rc = run.main([SCENARIO, "--seed", row["seed"], "--json", "--no-mcap", "--no-rerun", "--out", str(tmp_path),
+                   "--set", "sim.duration=5.5"])
+    rec = json.loads(capsys.readouterr().out)
+    assert rc in (0, 1)
+    assert all(rec["params"][k] == float(row[k]) for k in TABLE1)
+    assert rec["metrics"]["max_abs_phi_deg"] == float(row["max_abs_phi_deg"])
+
+
+def test_episode_seeds_do_not_depend_on_n():
+    assert sweep.episode_seeds(7, 4) == sweep.episode_seeds(7, 9)[:4]
+    assert len(set(sweep.episode_seeds(7, 100))) == 100
+
+
+def test_corner_and_latin_hypercube_designs():
+    names = ("M_b", "h", "R")
+    corners = sweep.design(Sweep(method="corners", names=names, fraction=0.2), 0, 8)
+    got = {tuple(round(c[n], 12) for n in names) for c in corners}
+    assert got == {(a, b, c) for a in (0.8, 1.2) for b in (0.8, 1.2) for c in (0.8, 1.2)}
+    lhs = sweep.design(Sweep(method="lhs", names=names, fraction=0.25), 3, 10)
+    for n in names:  # one sample in each of the 10 strata of every parameter
+        v = np.array([row[n] for row in lhs])
+        assert sorted(np.floor((v - 0.75) / 0.05).astype(int)) == list(range(10))
+    assert lhs == sweep.design(Sweep(method="lhs", names=names, fraction=0.25), 3, 10)
+
+
+def test_resume_continues_and_refuses_a_foreign_folder(serial, tmp_path):
+    out = tmp_path / "r"
+    out.mkdir()
+    # a sweep that was interrupted after two episodes: its config and progress file
+    (out / "sweep.json").write_text((serial[1] / "sweep.json").read_text())
+    lines = (serial[1] / "episodes.jsonl").read_text().splitlines()
+    done = sorted(lines, key=lambda s: json.loads(s)["index"])[:2]
+    (out / "episodes.jsonl").write_text("\n".join(done) + "\n{\"index\": 3, \"cut by a ki")
+    assert sweep.main([SCENARIO, "-n", "4", "--workers", "1", "--out", str(out), *SHORT]) == 2  # no --resume
+    sweep.main([SCENARIO, "-n", "4", "--workers", "1", "--out", str(out), "--resume", *SHORT])
+    strip = lambda rows: [{k: v for k, v in r.items()} for r in rows]  # noqa: E731
+    assert strip(_rows(out / "results.csv")) == strip(_rows(serial[1] / "results.csv"))
+    assert sweep.main([SCENARIO, "-n", "5", "--out", str(out), "--resume", *SHORT]) == 2  # a different sweep
+
+
+@controllers.register("test_raises")
+class Raises(controllers.Controller):
+    def __call__(self, t, x, r):
+        if t > 0.1:
+            raise RuntimeError("boom")
+        return np.zeros(2)
+
+
+def test_an_episode_that_raises_is_a_recorded_failure(tmp_path):
+    out = tmp_path / "e"
+    rc = sweep.main([SCENARIO, "-n", "2", "--workers", "1", "--out", str(out), *SHORT,
+                     "--set", "controller.name=test_raises", "--set", "controller.params={}"])
+    rows = _rows(out / "results.csv")
+    assert rc == 1 and len(rows) == 2
+    assert all(r["status"] == "error" and "boom" in r["reason"] and r["success"] == "False" for r in rows)
+
+
+def test_bad_input_exits_2(tmp_path):
+    assert sweep.main([SCENARIO, "-n", "0", "--out", str(tmp_path / "x")]) == 2
+    assert sweep.main([SCENARIO, "--set", "sweep.method=grid", "--out", str(tmp_path / "y")]) == 2
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_ray_executor_matches_local(serial, tmp_path):
+    ray = pytest.importorskip("ray")
+    out = tmp_path / "ray"
+    try:
+        sweep.main([SCENARIO, "-n", "4", "--executor", "ray", "--out", str(out), *SHORT])
+    finally:
+        ray.shutdown()
+    assert (out / "results.csv").read_text() == (serial[1] / "results.csv").read_text()
