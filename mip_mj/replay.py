@@ -32,7 +32,7 @@ def trajectory_from_mcap(log: mcap_log.McapLog) -> tuple[Trajectory, mujoco.MjMo
         raise ValueError("not a mip-mj episode log (no model.xml attachment or /mip/state topic)")
     model = mujoco.MjModel.from_xml_string(log.attachments["model.xml"].decode())
     st, ctl = log.topics["/mip/state"], log.topics.get("/mip/control", {})
-    n = min(len(st["t"]), len(ctl.get("t", st["t"])), *(len(v["t"]) for v in log.tf.values()))
+    n = min(len(st["t"]), len(ctl.get("t", st["t"])))
     names = tuple(k for k in ctl if k not in ("t", "T1", "T2", "T1_cmd", "T2_cmd"))
     traj = Trajectory.allocate(n, model.nq, names)
     traj.n = n
@@ -50,16 +50,26 @@ def trajectory_from_mcap(log: mcap_log.McapLog) -> tuple[Trajectory, mujoco.MjMo
     if "/mip/disturbance" in log.topics:
         d = log.topics["/mip/disturbance"]
         traj.disturbance[:] = np.column_stack([d[k][:n] for k in DISTURBANCE_NAMES])
+    # Poses are logged every few samples: hold each until the next (sample-and-hold).
     ch = log.tf["chassis"]
-    traj.qpos[:, 0:3] = ch["translation"][:n]
-    traj.qpos[:, 3:7] = ch["quaternion"][:n][:, [3, 0, 1, 2]]
+    hold = np.clip(np.searchsorted(ch["t"], traj.t + 1e-9, side="right") - 1, 0, None)
+    traj.qpos[:, 0:3] = ch["translation"][hold]
+    traj.qpos[:, 3:7] = ch["quaternion"][hold][:, [3, 0, 1, 2]]
     for w in rerun_log.WHEELS:
-        q = log.tf[w]["quaternion"][:n]
+        q = log.tf[w]["quaternion"][hold]
         traj.qpos[:, int(model.jnt_qposadr[model.joint(w).id])] = 2 * np.arctan2(q[:, 1], q[:, 3])
     result = log.metadata.get("result", {})
     traj.status = result.get("status", "ok" if log.complete else "truncated")
     traj.reason = result.get("reason", "" if log.complete else "log truncated (writer killed)")
     return traj, model
+
+
+def pose_every(log: mcap_log.McapLog, traj: Trajectory) -> int:
+    """How many samples apart the log's poses are."""
+    tf_t = log.tf["chassis"]["t"]
+    if len(tf_t) < 2 or traj.n < 2:
+        return 1
+    return max(1, round((tf_t[1] - tf_t[0]) / (traj.t[1] - traj.t[0])))
 
 
 def has_display() -> bool:
@@ -108,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"note: {src} is truncated; recovered {traj.n} samples up to t = {traj.t[-1]:.3f} s",
                   file=sys.stderr)
         rrd = save or Path(tempfile.mkdtemp(prefix="mip-replay-")) / (src.name.split(".mcap")[0].lstrip(".") + ".rrd")
-        rerun_log.write(rrd, traj, model, recording_id=src.stem)
+        rerun_log.write(rrd, traj, model, recording_id=src.stem, pose_every=pose_every(log, traj))
         print(f"rebuilt {traj.n} samples ({traj.t[-1]:.3f} s) → {rrd}" if traj.n else f"→ {rrd}")
     if save is not None and not args.web:
         print(f"saved {save}")

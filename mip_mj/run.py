@@ -32,6 +32,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--no-mcap", action="store_true", help="do not write the MCAP log")
     p.add_argument("--no-rerun", action="store_true", help="do not write the Rerun .rrd log")
+    p.add_argument("--npz", action="store_true", help="also write the trajectory as a NumPy .npz")
     p.add_argument("--compare", metavar="NAMES",
                    help="comma-separated controllers to run on this scenario and show side by side (no logs)")
     return p.parse_args(argv)
@@ -39,7 +40,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def prepare(args: argparse.Namespace) -> Scenario:
     """Load, override and check the scenario, the seed and the controller before any run."""
-    overrides = list(args.set)
+    overrides = list(args.set) + (["logging.npz=true"] if args.npz else [])
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
     sc = scenario_mod.load(args.scenario, overrides)
@@ -73,14 +74,16 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool) -> tuple:
     trajectory and the .json summary. Every file is written under a temporary name and
     renamed when complete; nothing existing is overwritten."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    suffixes = (".json", ".npz") + ((".mcap",) if mcap else ()) + ((".rrd",) if rerun else ())
+    suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if mcap else ())
+                + ((".rrd",) if rerun else ()))
+    pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
     stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
     files = {s: stem.with_name(stem.name + s) for s in suffixes}
     params = episode_params(sc, sc.seed)
     meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
             "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
                     "source": sc.source}}
-    sink = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances)) if mcap else None
+    sink = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every) if mcap else None
     try:
         traj = simulate(sc, params, sink=sink, on_model=sink.open if sink else None)
         if sink:
@@ -92,9 +95,10 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool) -> tuple:
     outcome = evaluate(sc, traj)
     record = as_json(sc, traj, outcome, [str(f) for f in files.values()])
     if rerun:
-        rerun_log.write(files[".rrd"], traj, traj.meta["model"])
-    npz_meta = {**meta, "status": traj.status, "reason": traj.reason}
-    write_atomic(files[".npz"], lambda p: npz.write(p, traj, npz_meta))
+        rerun_log.write(files[".rrd"], traj, traj.meta["model"], pose_every=pose_every)
+    if ".npz" in files:
+        npz_meta = {**meta, "status": traj.status, "reason": traj.reason}
+        write_atomic(files[".npz"], lambda p: npz.write(p, traj, npz_meta))
     write_atomic(files[".json"], lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))
     return traj, outcome, record
 

@@ -149,6 +149,8 @@ class Logging(_Strict):
     out: str = "logs"
     mcap: bool = True
     rerun: bool = True
+    npz: bool = False  # also write the trajectory as a NumPy .npz (mip_mj/logs/npz.py)
+    pose_period: PositiveFloat = 0.01  # s between 3D poses (/tf, Rerun 3D); data series log every control step
 
 
 class Sweep(_Strict):

@@ -11,6 +11,7 @@ from mip_mj import run
 from mip_mj.disturbance import Disturbances
 from mip_mj.episode import simulate
 from mip_mj.logs import mcap as mcap_log
+from mip_mj.logs import npz as npz_log
 from mip_mj.plant import compile_model
 from mip_mj.scenario import validate
 
@@ -87,12 +88,13 @@ def test_control_rate_holds_the_torque_between_updates():
 def test_fall_ends_the_episode_with_a_reason_and_a_valid_log(tmp_path, capsys):
     p = tmp_path / "fall.yaml"
     p.write_text("controller: {name: test_zero_torque}\ninitial: {phi: 0.05}\nsim: {duration: 5}\n")
-    rc = run.main([str(p), "--out", str(tmp_path / "o"), "--json"])
+    rc = run.main([str(p), "--out", str(tmp_path / "o"), "--json", "--npz"])
     rec = json.loads(capsys.readouterr().out)
     assert rc == 1 and rec["status"] == "fallen" and "fall_angle" in rec["reason"]
     assert rec["duration"] < 5.0
     files = {f.rsplit(".", 1)[1]: f for f in rec["files"]}
-    assert np.load(files["npz"])["t"][-1] == pytest.approx(rec["duration"])
+    saved, meta = npz_log.read(files["npz"])
+    assert saved.t[-1] == pytest.approx(rec["duration"]) and meta["status"] == "fallen"
     log = mcap_log.read(files["mcap"])  # the MCAP of a fallen run is complete and readable
     assert log.complete and log.metadata["result"]["status"] == "fallen"
     assert log.topics["/mip/state"]["t"][-1] == pytest.approx(rec["duration"])

@@ -35,7 +35,7 @@ def logged(tmp_path_factory):
 
 def test_mcap_states_equal_the_simulation(logged):
     rc, files, traj = logged
-    assert rc == 0 and set(files) == {".json", ".npz", ".mcap", ".rrd"}
+    assert rc == 0 and set(files) == {".json", ".mcap", ".rrd"}
     log = mcap_log.read(files[".mcap"])
     assert log.complete
     st = log.topics["/mip/state"]
@@ -47,7 +47,9 @@ def test_mcap_states_equal_the_simulation(logged):
     on = dist["t"][dist["wheel_T1"] != 0]
     assert on.min() == pytest.approx(4.5) and on.max() == pytest.approx(5.499)
     assert set(log.tf) == {"chassis", "right_wheel", "left_wheel"}
-    assert np.allclose(log.tf["chassis"]["translation"], traj.qpos[:, :3])
+    # poses every 10 ms (logging.pose_period), from the first sample
+    assert np.allclose(log.tf["chassis"]["t"], traj.t[::10])
+    assert np.allclose(log.tf["chassis"]["translation"], traj.qpos[::10, :3])
     # metadata and attachment
     assert log.metadata["params"]["M_b"] == 0.502 and log.metadata["run"]["seed"] == 0
     assert log.metadata["scenario"]["disturbances"][0]["magnitude"] == 1.0
@@ -81,7 +83,7 @@ def test_replay_of_the_mcap_rebuilds_the_same_series(logged, tmp_path):
     for name in ("t", "state", "u", "u_cmd", "reference", "disturbance", "signals"):
         assert np.array_equal(getattr(rebuilt, name), getattr(traj, name)), name
     assert rebuilt.signal_names == traj.signal_names
-    assert np.allclose(rebuilt.qpos, traj.qpos, atol=1e-12)
+    assert np.allclose(rebuilt.qpos[::10], traj.qpos[::10], atol=1e-12)  # the logged poses
     out = tmp_path / "replayed.rrd"
     assert replay.main([str(files[".mcap"]), "--save", str(out)]) == 0
     r = subprocess.run([RERUN, "rrd", "verify", str(out)], capture_output=True, text=True)

@@ -9,7 +9,8 @@ Topics (log time = simulation time, ns; every control step):
 - ``/mip/disturbance`` (JSON, when the scenario has any): ``t`` and what is applied:
   ``wheel_T1, wheel_T2`` (N·m), ``torque_x..z`` (N·m), ``force_x..z`` (N), world frame.
 - ``/tf`` (protobuf ``foxglove.FrameTransform``): ``world → chassis`` (the axle centre) and
-  ``chassis → right_wheel``, ``chassis → left_wheel``.
+  ``chassis → right_wheel``, ``chassis → left_wheel``, every ``logging.pose_period``
+  (default 10 ms: the picture needs no more, and poses are half the cost of a log).
 
 Every JSON channel has a JSON Schema (``jsonschema`` encoding). Metadata records
 ``scenario`` (the resolved scenario as JSON), ``params`` (the values used), ``run`` (seed,
@@ -77,8 +78,9 @@ class McapSink:
     pure-Python ``mcap`` writer here, and it encodes Foxglove's protobuf schemas itself).
     """
 
-    def __init__(self, path: Path, meta: dict[str, Any], with_disturbance: bool) -> None:
+    def __init__(self, path: Path, meta: dict[str, Any], with_disturbance: bool, pose_every: int = 1) -> None:
         self.path, self.meta, self.with_disturbance = path, meta, with_disturbance
+        self.pose_every = max(1, pose_every)  # /tf on every pose_every-th sample
         self.tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
         if path.exists():
             raise FileExistsError(f"{path} exists; not overwriting")
@@ -119,10 +121,10 @@ class McapSink:
             rows = columns[column].tolist()
             for tk, nk, row in zip(t, ns, rows, strict=True):
                 ch.log(_encode(names, tk, row), log_time=nk)
-        qpos = traj.qpos[i0:i1]
-        for k in range(i1 - i0):
-            for frame in frame_transforms(qpos[k], t[k], self.offsets, self.qadr):
-                self.tf.log(frame, log_time=ns[k])
+        first = -(-i0 // self.pose_every) * self.pose_every
+        for i in range(first, i1, self.pose_every):
+            for frame in frame_transforms(traj.qpos[i], t[i - i0], self.offsets, self.qadr):
+                self.tf.log(frame, log_time=ns[i - i0])
         self.writer.flush()  # close the chunk and hand it to the OS: a kill loses nothing before i1
 
     def close(self, meta: dict[str, Any] | None = None) -> Path:

@@ -20,7 +20,7 @@ from mip_mj.trajectory import ARRAY_FIELDS, DISTURBANCE_NAMES, Trajectory
 def write(path: Path, traj: Trajectory, meta: dict) -> None:
     arrays = {k: getattr(traj, k) for k in ARRAY_FIELDS}
     with open(path, "wb") as f:
-        np.savez_compressed(
+        np.savez(
             f, **arrays, signal_names=np.array(traj.signal_names, dtype=str),
             disturbance_names=np.array(DISTURBANCE_NAMES, dtype=str), meta=np.array(json.dumps(meta)),
         )

@@ -69,7 +69,8 @@ def _series(rec: rr.RecordingStream, path: str, names: list[str], times: rr.Time
     rec.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=values))
 
 
-def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str | None = None) -> Path:
+def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str | None = None,
+          pose_every: int = 1) -> Path:
     """Write ``traj`` as an .rrd at ``path`` (atomically: a temporary name, then renamed)."""
     if path.exists():
         raise FileExistsError(f"{path} exists; not overwriting")
@@ -77,7 +78,7 @@ def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str
     rec = rr.RecordingStream("mip-mj", recording_id=recording_id or path.stem)
     try:
         rec.save(str(tmp), default_blueprint=blueprint())
-        log_recording(rec, traj, model)
+        log_recording(rec, traj, model, pose_every)
         rec.flush()
         rec.disconnect()
         os.link(tmp, path)
@@ -86,25 +87,28 @@ def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str
     return path
 
 
-def log_recording(rec: rr.RecordingStream, traj: Trajectory, model: mujoco.MjModel) -> None:
-    """Everything of one episode into an open recording."""
+def log_recording(rec: rr.RecordingStream, traj: Trajectory, model: mujoco.MjModel, pose_every: int = 1) -> None:
+    """Everything of one episode into an open recording; 3D poses every ``pose_every`` samples."""
     n = traj.n
     times = rr.TimeColumn("sim_time", duration=traj.t[:n])
+    pose_idx = np.arange(0, n, max(1, pose_every))
+    pose_times = rr.TimeColumn("sim_time", duration=traj.t[pose_idx])
     rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     _geoms(rec, model, 0, "/world")
     chassis = model.body("chassis").id
     _geoms(rec, model, chassis, "/world/chassis")
-    q = traj.qpos[:n]
-    rec.send_columns("/world/chassis", indexes=[times], columns=rr.Transform3D.columns(
+    q = traj.qpos[pose_idx]
+    rec.send_columns("/world/chassis", indexes=[pose_times], columns=rr.Transform3D.columns(
         translation=q[:, 0:3], quaternion=q[:, [4, 5, 6, 3]]))
     for w in WHEELS:
         b = model.body(w).id
         wpath = f"/world/chassis/{w}"
         _geoms(rec, model, b, wpath)
         th = q[:, int(model.jnt_qposadr[model.joint(w).id])]
-        quat = np.column_stack([np.zeros(n), np.sin(th / 2), np.zeros(n), np.cos(th / 2)])
-        rec.send_columns(wpath, indexes=[times], columns=rr.Transform3D.columns(
-            translation=np.repeat(model.body_pos[b][None, :], n, axis=0), quaternion=quat))
+        z = np.zeros(len(th))
+        quat = np.column_stack([z, np.sin(th / 2), z, np.cos(th / 2)])
+        rec.send_columns(wpath, indexes=[pose_times], columns=rr.Transform3D.columns(
+            translation=np.repeat(model.body_pos[b][None, :], len(th), axis=0), quaternion=quat))
     s = traj.state[:n]
     _series(rec, "/state/position", ["x", "psi"], times, s[:, [0, 2]])
     _series(rec, "/state/velocity", ["x_dot", "psi_dot"], times, s[:, [1, 3]])
