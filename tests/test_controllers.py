@@ -3,6 +3,7 @@
 import control
 import numpy as np
 import pytest
+import scipy.linalg
 
 import controllers
 from controllers.h2 import PAPER_K, PAPER_Q, PAPER_R, H2StateFeedback, h2_gain
@@ -24,7 +25,7 @@ def same_poles(a, b, rtol=1e-5):
 
 
 def test_registry_lists_builtins_and_takes_user_controllers():
-    assert {"h2", "h2smc", "smc", "pid"} <= set(controllers.available())
+    assert {"h2", "h2smc", "smc", "pid", "ibsmc", "optimal_smc"} <= set(controllers.available())
 
     @controllers.register("test_zero")
     class Zero(controllers.Controller):
@@ -157,7 +158,37 @@ def _mujoco_run(name, **extra):
     return simulate(validate(doc))
 
 
-@pytest.mark.parametrize("name", ["h2", "h2smc", "smc", "pid"])
+def test_optimal_smc_surface_is_the_reduced_lqr():
+    """Utkin–Young: the sliding motion of the LQR surface has the reduced LQR's poles, and
+    the surface minimises the cost: perturbing M raises ∫xᵀQx on the sliding motion."""
+    from controllers.surface import reduced_system
+
+    ctrl = controllers.make("optimal_smc", A, B, DT)
+    T, A11, A12 = reduced_system(A, B)
+    Q = T @ np.diag(PAPER_Q) @ T.T
+    K, _, E = control.lqr(A11, A12, Q[:4, :4], Q[4:, 4:], Q[:4, 4:])
+    assert same_poles(ctrl.sliding_poles(), E)
+    assert same_poles(ctrl.closed_loop_poles(), np.concatenate([E, [-ctrl.k, -ctrl.k]]))
+
+    def cost(M):
+        Acl = A11 - A12 @ M
+        W = np.block([[np.eye(4), -M.T]]) @ Q @ np.block([[np.eye(4)], [-M]])
+        return np.trace(scipy.linalg.solve_continuous_lyapunov(Acl.T, -W))
+
+    assert cost(K) < cost(K * 1.05) and cost(K) < cost(K * 0.95)
+
+
+def test_ibsmc_places_its_sliding_motion_and_integrates_position():
+    ctrl = controllers.make("ibsmc", A, B, DT)
+    assert same_poles(ctrl.sliding_poles(), ctrl.poles)
+    assert same_poles(ctrl.closed_loop_poles(), np.concatenate([ctrl.poles, [-ctrl.k, -ctrl.k]]))
+    # a constant matched torque leaves no steady position error (integral action)
+    xi = np.array([0.05, 0.05])
+    _, xs, _ = simulate_linear(A, B, ctrl, np.zeros(6), 30.0, DT, disturbance=lambda t, x: xi)
+    assert abs(xs[-1, 0]) < 1e-3
+
+
+@pytest.mark.parametrize("name", ["h2", "h2smc", "smc", "pid", "ibsmc", "optimal_smc"])
 def test_every_controller_balances_the_robot_and_tracks_a_step(name):
     tr = _mujoco_run(name)
     assert tr.status == "ok", tr.reason
