@@ -226,9 +226,10 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
         pc = coefficients(pv)
         Av, Bv = state_space(pv)
         fast = np.sort(np.linalg.eigvals(Av - Bv @ h2.K).real)[0]
-        retry = simulate(load(SCENARIOS / "tracking.yaml", [*sets, "sim.timestep=0.0005", "sim.control_period=0.0005"]),
-                         pv)
-        h2_alone = simulate(load(SCENARIOS / "tracking.yaml", [*sets, "controller.name=h2", "controller.params={}"]), pv)
+        fast_rate = [*sets, "sim.timestep=0.0005", "sim.control_period=0.0005"]
+        retry = simulate(load(SCENARIOS / "tracking.yaml", fast_rate), pv)
+        h2_alone = simulate(load(SCENARIOS / "tracking.yaml", [*sets, "controller.name=h2", "controller.params={}"]),
+                            pv)
         md += [f"- **{label} fell** ({tr.reason}). There b5 = {pc.b5:.0f} rad·s⁻²/N·m (nominal {c.b5:.0f}), so the "
                f"nominal gain's fastest closed-loop mode moves to {fast:.0f} s⁻¹ (nominal "
                f"{h2.closed_loop_poles().real.min():.0f}). On this robot H₂ alone at 1 kHz: {h2_alone.status}; "
