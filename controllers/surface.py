@@ -97,6 +97,8 @@ class SurfaceSMC(Controller):
         SB = self.S @ self.Ba
         self.SB_inv = np.linalg.inv(SB)
         self.G = self.SB_inv @ self.S @ self.Aa  # equivalent-control gain
+        self._SG = np.vstack([self.S, self.G])  # one product gives s and the equivalent control
+        (self._w11, self._w12), (self._w21, self._w22) = self.SB_inv.tolist()
         self.k, self.eta, self.boundary_layer = k, eta, boundary_layer
         self._z = np.zeros(len(self.integrate))
         self._xa = np.zeros(6 + len(self.integrate))
@@ -110,13 +112,14 @@ class SurfaceSMC(Controller):
         xa, nz = self._xa, len(self.integrate)
         xa[:nz] = self._z
         np.subtract(x, r, out=xa[nz:])
-        s1, s2 = (self.S @ xa).tolist()
-        ueq1, ueq2 = (-(self.G @ xa)).tolist()
+        s1, s2, g1, g2 = (self._SG @ xa).tolist()
+        ueq1, ueq2 = -g1, -g2
         gain = self.k + self.eta / (math.hypot(s1, s2) + self.boundary_layer)
-        sw1, sw2 = (-(self.SB_inv @ (gain * np.array([s1, s2])))).tolist()
+        sw1 = -gain * (self._w11 * s1 + self._w12 * s2)  # −(SB)⁻¹ (k + η/(‖s‖ + δ)) s
+        sw2 = -gain * (self._w21 * s1 + self._w22 * s2)
         self._u[0], self._u[1] = ueq1 + sw1, ueq2 + sw2
         for j, i in enumerate(self.integrate):
-            self._z[j] += xa[nz + i] * self.dt
+            self._z[j] += float(xa[nz + i]) * self.dt
         self.signals[:] = (s1, s2, ueq1, ueq2, sw1, sw2)
         return self._u
 

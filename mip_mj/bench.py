@@ -32,6 +32,7 @@ from mip_mj.sweep import episode_seeds, run_episode
 
 ROOT = Path(__file__).resolve().parent.parent
 DISTURBANCE = ROOT / "scenarios" / "disturbance.yaml"
+NOMINAL = ROOT / "scenarios" / "nominal.yaml"
 ROBUSTNESS = ROOT / "scenarios" / "robustness.yaml"
 
 
@@ -62,7 +63,11 @@ def bare_step_us(steps: int) -> dict[str, float]:
 
 
 def closed_loop_us(name: str, duration: float) -> float:
-    sc = load(DISTURBANCE, [f"sim.duration={duration}", f"controller.name={name}", "controller.params={}"])
+    """µs per physics step of ``nominal.yaml`` (balance from 5°) under controller ``name``."""
+    sc = load(NOMINAL, [f"sim.duration={duration}", f"controller.name={name}", "controller.params={}"])
+    tr = simulate(sc)
+    if tr.status != "ok":
+        raise RuntimeError(f"bench episode of {name} ended early: {tr.reason}")
     steps = round(duration / sc.sim.timestep)
     return best_of(lambda: simulate(sc)) / steps * 1e6
 
@@ -113,11 +118,21 @@ def linear_episode_s() -> float:
     return best_of(lambda: simulate_linear(A, B, ctrl, x0, 10.0, 0.001))
 
 
+def cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def measure(quick: bool = False) -> dict[str, Any]:
     steps = 5000 if quick else 20000
     dur = 5.0 if quick else 20.0
     bare = bare_step_us(steps)
-    res: dict[str, Any] = {"machine": {"cpu": platform.processor() or platform.machine(),
+    res: dict[str, Any] = {"machine": {"cpu": cpu_name(),
                                        "cores": os.cpu_count(), "python": platform.python_version(),
                                        "mujoco": mujoco.__version__, "model": str(MODEL_PATH.name)},
                            "bare": bare}
@@ -144,7 +159,8 @@ def table(r: dict[str, Any]) -> str:
              f"{'bare mj_step(m, d, n)':44s} {r['bare']['nstep_us']:9.2f} {1e6 / r['bare']['nstep_us']:10.0f} "
              f"{r['bare']['nstep_us'] / b:7.2f}"]
     for n, us in r["closed_loop_us"].items():
-        lines.append(f"{'closed loop, ' + n + ', logs off':44s} {us:9.2f} {1e6 / us:10.0f} {us / b:7.2f}")
+        lines.append(f"{'closed loop, ' + n + ' (nominal.yaml), logs off':44s} {us:9.2f} {1e6 / us:10.0f} "
+                     f"{us / b:7.2f}")
     for key, label in (("run_without_logs", "mip_mj.run disturbance 60 s − 5 s, logs off"),
                        ("run_with_logs", "mip_mj.run disturbance 60 s − 5 s, MCAP + Rerun")):
         v = r[key]

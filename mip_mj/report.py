@@ -242,7 +242,7 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
     trd = simulate(scd)
     runs_d = [("H₂-SMC", trd)]
     for other in ("h2",):
-        runs_d.append((other, simulate(load(SCENARIOS / "disturbance.yaml",
+        runs_d.append(("H₂ alone", simulate(load(SCENARIOS / "disturbance.yaml",
                                             [*([] if not quick else ["sim.duration=7"]), f"controller.name={other}",
                                              "controller.params={}"]))))
     overlay_figure(out / "fig9_disturbance.png", "1 N·m matched disturbance at 4.5 s for 1 s (paper Fig. 9)",
