@@ -28,7 +28,7 @@ ROWS = (  # metric key, label, unit
 def fmt(v: float | None) -> str:
     if v is None:
         return "—"
-    if isinstance(v, float) and abs(v) >= 1e4:
+    if isinstance(v, float) and (abs(v) >= 1e4 or 1e-9 < abs(v) < 0.01):
         return f"{v:.3g}"
     return f"{v:.3f}" if isinstance(v, float) else str(v)
 
