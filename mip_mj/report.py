@@ -19,6 +19,7 @@ import numpy as np
 import controllers
 from controllers.h2 import PAPER_K, PAPER_POLES
 from mip_mj.episode import make_controller, reference_table, simulate
+from mip_mj.fidelity import growth_rate, pulse_response
 from mip_mj.linear import PAPER_UNSTABLE_POLE, coefficients, open_loop_poles, simulate_linear, state_space
 from mip_mj.outcome import PAPER_TABLE2, evaluate
 from mip_mj.params import NOMINAL, MipParams
@@ -162,6 +163,25 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
            f"they give a2 = {c.a2:.2f} s⁻², so ±√a2 = ±{np.sqrt(c.a2):.4f} s⁻¹; ±{PAPER_UNSTABLE_POLE} would need "
            f"a2 = {PAPER_UNSTABLE_POLE ** 2:.2f}. (The paper's eqs. 16 and 27 also misprint b5's numerator; "
            "the two denominators of eqs. 21 and 22 are the same number.)", ""]
+
+    # --- MuJoCo fidelity -------------------------------------------------------------------
+    fid_rows, fid = [], []
+    for label, p in [("Table 1", NOMINAL)] + [(f"±25 % draw, seed {s}", NOMINAL.randomized(s))
+                                              for s in range(1, 3 if quick else 6)]:
+        rate, expected = growth_rate(p), float(np.sqrt(coefficients(p).a2))
+        mj, lin = pulse_response(p, (0.01, 0.01))
+        mjy, liny = pulse_response(p, (0.01, -0.01))
+        fid.append({"params": label, "growth": rate, "sqrt_a2": expected})
+        fid_rows.append([label, f"{rate:.4f}", f"{expected:.4f}", f"{100 * (rate / expected - 1):+.2f} %",
+                         f"{100 * (mj[1] / lin[1] - 1):+.2f} %", f"{100 * (mj[5] / lin[5] - 1):+.2f} %",
+                         f"{100 * (mjy[3] / liny[3] - 1):+.2f} %"])
+    numbers["fidelity"] = fid
+    md += ["## The MuJoCo robot against the linear model", "",
+           "Open-loop growth rate of the tilt released from 1e-4 rad (fitted 0.3–0.6 s) against √a2 of the same "
+           "parameter set, and the response 15 ms after a 5 ms, 0.01 N·m wheel-torque pulse against eq. 19 "
+           "(ẋ and φ̇ for T1 = T2, ψ̇ for T1 = −T2).", "",
+           md_table(["parameters", "growth [1/s]", "√a2 [1/s]", "error", "ẋ (b1)", "φ̇ (b5)", "ψ̇ (b3)"], fid_rows),
+           ""]
 
     # --- H2 gain ----------------------------------------------------------------------------
     A, B = state_space(NOMINAL)

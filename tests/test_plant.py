@@ -3,25 +3,10 @@
 import mujoco
 import numpy as np
 import pytest
-import scipy.linalg
 
-from mip_mj.linear import coefficients, state_space
+from mip_mj.fidelity import PULSE, growth_rate, pulse_response
+from mip_mj.linear import coefficients
 from mip_mj.plant import StateMap, compile_model
-
-
-def _sim(params, x0, torque=(0.0, 0.0), pulse=0.0, t_end=0.6):
-    """Simulate from paper state x0 with a torque pulse; returns (t, states)."""
-    m = compile_model(params)
-    d = mujoco.MjData(m)
-    sm = StateMap(m)
-    sm.write(d, np.asarray(x0, float))
-    n = round(t_end / m.opt.timestep)
-    t, xs, x = np.zeros(n), np.zeros((n, 6)), np.zeros(6)
-    for i in range(n):
-        d.ctrl[:] = torque if d.time < pulse - 1e-12 else (0.0, 0.0)
-        mujoco.mj_step(m, d)
-        t[i], xs[i] = d.time, sm.read(d, x)
-    return t, xs
 
 
 def test_compiled_model_matches_parameters(params):
@@ -59,36 +44,17 @@ def test_robot_rests_on_its_wheels():
 
 def test_tilt_grows_at_sqrt_a2(params):
     """Zero torque, released from 1e-4 rad: fit log|phi| after the fast stable mode is gone."""
-    t, xs = _sim(params, [0, 0, 0, 0, 1e-4, 0])
-    k = (t >= 0.3) & (t <= 0.6)
-    rate = np.polyfit(t[k], np.log(np.abs(xs[k, 4])), 1)[0]
-    expected = np.sqrt(coefficients(params).a2)
-    assert rate == pytest.approx(expected, rel=0.01)
-
-
-def _linear_pulse(params, torque, tau, t_end):
-    """Exact response of eq. 19 to a torque pulse of length tau, read at t_end."""
-    A, B = state_space(params)
-    M = np.zeros((8, 8))
-    M[:6, :6], M[:6, 6:] = A, B
-    x_tau = scipy.linalg.expm(M * tau)[:6, 6:] @ np.asarray(torque)
-    return scipy.linalg.expm(A * (t_end - tau)) @ x_tau
-
-
-# Read the response 15 ms after a 5 ms pulse: the soft wheel contacts take a few ms to
-# carry the load, after which the rates follow the rolling model.
-PULSE, READ = 0.005, 0.02
+    assert growth_rate(params) == pytest.approx(np.sqrt(coefficients(params).a2), rel=0.01)
 
 
 def test_torque_pulse_matches_b1_b5(params):
     """T1 + T2 > 0 drives forward (b1) and pitches the body back (−b5)."""
     T = 0.01
-    _, xs = _sim(params, np.zeros(6), torque=(T, T), pulse=PULSE, t_end=READ)
-    lin = _linear_pulse(params, (T, T), PULSE, READ)
-    assert xs[-1, 1] > 0 and xs[-1, 5] < 0
+    mj, lin = pulse_response(params, (T, T))
+    assert mj[1] > 0 and mj[5] < 0
     assert lin[1] > 0 and lin[5] < 0
-    assert xs[-1, 1] == pytest.approx(lin[1], rel=0.05)
-    assert xs[-1, 5] == pytest.approx(lin[5], rel=0.05)
+    assert mj[1] == pytest.approx(lin[1], rel=0.05)
+    assert mj[5] == pytest.approx(lin[5], rel=0.05)
     # and the linear response itself is b1, −b5 times the impulse, to first order
     c = coefficients(params)
     assert lin[1] == pytest.approx(c.b1 * 2 * T * PULSE, rel=0.1)
@@ -97,11 +63,11 @@ def test_torque_pulse_matches_b1_b5(params):
 def test_torque_difference_turns_as_eq18(params):
     """T1 > T2 (right wheel harder) turns counter-clockwise: ψ̈ = b3 (T1 − T2)."""
     T = 0.01
-    _, xs = _sim(params, np.zeros(6), torque=(T, -T), pulse=PULSE, t_end=READ)
+    mj, _ = pulse_response(params, (T, -T))
     c = coefficients(params)
-    assert xs[-1, 3] > 0
-    assert xs[-1, 3] == pytest.approx(c.b3 * 2 * T * PULSE, rel=0.05)
-    assert abs(xs[-1, 1]) < 1e-3 * abs(xs[-1, 3])  # no net drive
+    assert mj[3] > 0
+    assert mj[3] == pytest.approx(c.b3 * 2 * T * PULSE, rel=0.05)
+    assert abs(mj[1]) < 1e-3 * abs(mj[3])  # no net drive
 
 
 @pytest.mark.parametrize(
