@@ -95,7 +95,7 @@ def sweep_costs(n: int) -> dict[str, float]:
     per_episode = (time.perf_counter() - t) / n
     compile_s = best_of(lambda: model_spec().compile(), repeat=5)
     xml_s = best_of(lambda: model_spec().to_xml(), repeat=5)
-    design_s = best_of(lambda: make_controller(sc, sc.base_params()), repeat=5)
+    design_s = best_of(lambda: make_controller(sc), repeat=5)
     t = time.perf_counter()
     with ProcessPoolExecutor(max_workers=2) as pool:
         list(pool.map(_noop, range(2)))

@@ -55,7 +55,7 @@ def reference_table(scenario: Scenario, t: np.ndarray, out: np.ndarray) -> np.nd
     return out
 
 
-def make_controller(scenario: Scenario, params: MipParams) -> controllers.Controller:
+def make_controller(scenario: Scenario) -> controllers.Controller:
     """The scenario's controller, designed on the linear model of the *nominal* robot
     (the scenario's parameters before randomization: a controller never knows the draw)."""
     A, B = state_space(scenario.base_params())
@@ -84,7 +84,7 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     model = spec.compile()
     data = mujoco.MjData(model)
     smap = StateMap(model)
-    ctrl = make_controller(scenario, params)
+    ctrl = make_controller(scenario)
     ctrl.reset()
 
     ratio = round(sim.control_period / sim.timestep)

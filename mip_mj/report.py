@@ -42,7 +42,7 @@ def linear_run(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     state, torque limit and matched (wheel-torque) disturbances; body disturbances are not
     part of the linear model and are left out."""
     A, B = state_space(sc.base_params())
-    ctrl = make_controller(sc, sc.base_params())
+    ctrl = make_controller(sc)
     ctrl.reset()
     dt = sc.sim.control_period
     n = round(sc.sim.duration / dt)

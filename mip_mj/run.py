@@ -18,6 +18,7 @@ from mip_mj.logs import npz
 from mip_mj.logs import rerun as rerun_log
 from mip_mj.outcome import evaluate
 from mip_mj.output import unique_stem, write_atomic
+from mip_mj.params import MipParams
 from mip_mj.scenario import Scenario, ScenarioError
 from mip_mj.summary import as_json, side_by_side, text
 
@@ -45,7 +46,7 @@ def prepare(args: argparse.Namespace) -> Scenario:
         overrides.append(f"seed={args.seed}")
     sc = scenario_mod.load(args.scenario, overrides)
     try:
-        make_controller(sc, episode_params(sc, sc.seed))
+        make_controller(sc)
     except ValueError as e:
         raise ScenarioError(f"{sc.source}: controller: {e}") from None
     return sc
@@ -56,7 +57,7 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
     for name in names:
         try:
             variant = sc.model_copy(update={"controller": scenario_mod.ControllerSpec(name=name)})
-            make_controller(variant, variant.base_params())
+            make_controller(variant)
         except ValueError as e:
             raise ScenarioError(f"--compare: {e}") from None
         traj = simulate(variant)
@@ -69,9 +70,10 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
     return 0 if all(r["success"] for r in records) else 1
 
 
-def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool) -> tuple:
-    """Run the episode, streaming the MCAP while it runs; then write the .rrd, the .npz
-    trajectory and the .json summary. Every file is written under a temporary name and
+def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: MipParams | None = None) -> tuple:
+    """Run the episode (``params``: a given parameter set, else the scenario's draw),
+    streaming the MCAP while it runs; then write the .rrd, the .npz trajectory and the
+    .json summary. Every file is written under a temporary name and
     renamed when complete; nothing existing is overwritten."""
     out_dir.mkdir(parents=True, exist_ok=True)
     suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if mcap else ())
@@ -79,7 +81,7 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool) -> tuple:
     pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
     stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
     files = {s: stem.with_name(stem.name + s) for s in suffixes}
-    params = episode_params(sc, sc.seed)
+    params = episode_params(sc, sc.seed) if params is None else params
     meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
             "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
                     "source": sc.source}}

@@ -36,7 +36,7 @@ from mip_mj.episode import episode_params, simulate
 from mip_mj.metrics import response_metrics
 from mip_mj.outcome import evaluate
 from mip_mj.output import write_atomic
-from mip_mj.params import TABLE1
+from mip_mj.params import TABLE1, MipParams
 from mip_mj.scenario import Randomize, Scenario, ScenarioError, Sweep
 
 METRIC_KEYS = tuple(response_metrics(np.array([0.0, 1.0]), np.zeros(2), np.zeros(2), np.zeros((2, 2)), 0.0, 0.0))
@@ -66,15 +66,15 @@ def design(sweep: Sweep, master: int, n: int) -> list[dict[str, float] | None]:
     return [{name: 1.0 + f * v for name, v in zip(sweep.names, row, strict=True)} for row in rows]
 
 
-def episode_scenario(sc: Scenario, sweep: Sweep, seed: int, factors: dict[str, float] | None) -> Scenario:
-    """The single-episode scenario of one sweep episode: the sweep's seeded ±fraction draw
-    (uniform), or the design's factors on top of the scenario's own scaling."""
-    if factors is None:
-        robot = sc.robot.model_copy(update={"randomize": Randomize(fraction=sweep.fraction, names=sweep.names)})
-    else:
-        scale = {k: sc.robot.scale.get(k, 1.0) * v for k, v in factors.items()}
-        robot = sc.robot.model_copy(update={"randomize": None, "scale": scale})
-    return sc.model_copy(update={"robot": robot, "seed": seed})
+def episode_scenario(sc: Scenario, sweep: Sweep, seed: int,
+                     factors: dict[str, float] | None) -> tuple[Scenario, MipParams]:
+    """One sweep episode: its scenario and the parameter set it runs on. ``uniform``: the
+    sweep's seeded ±fraction draw (as ``mip_mj.run --seed``); a design: its factors times the
+    scenario's own parameters. The controller is always designed on the scenario's nominal."""
+    rnd = Randomize(fraction=sweep.fraction, names=sweep.names) if factors is None else None
+    ep = sc.model_copy(update={"robot": sc.robot.model_copy(update={"randomize": rnd}), "seed": seed})
+    params = episode_params(ep, seed) if factors is None else ep.base_params().scaled(factors)
+    return ep, params
 
 
 def run_episode(sc: Scenario, index: int, seed: int, factors: dict[str, float] | None) -> dict[str, Any]:
@@ -82,8 +82,7 @@ def run_episode(sc: Scenario, index: int, seed: int, factors: dict[str, float] |
     t0 = time.perf_counter()
     sweep = sc.sweep or Sweep()
     row: dict[str, Any] = {"index": index, "seed": seed}
-    ep = episode_scenario(sc, sweep, seed, factors)
-    params = episode_params(ep, seed)
+    ep, params = episode_scenario(sc, sweep, seed, factors)
     row.update({k: getattr(params, k) for k in TABLE1})
     try:
         traj = simulate(ep, params, seed=seed)
@@ -390,8 +389,9 @@ def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: in
         if r["status"] == "error":
             continue
         i = r["index"]
-        ep = episode_scenario(sc, sweep, r["seed"], factors[i]).model_copy(update={"name": f"{sc.name}_episode{i}"})
-        _, _, record = run_logged(ep, folder, mcap=True, rerun=True)
+        ep, params = episode_scenario(sc, sweep, r["seed"], factors[i])
+        ep = ep.model_copy(update={"name": f"{sc.name}_episode{i}"})
+        _, _, record = run_logged(ep, folder, mcap=True, rerun=True, params=params)
         files += [f for f in record["files"] if f.endswith((".mcap", ".rrd"))]
     return files
 
