@@ -124,3 +124,15 @@ def test_ray_executor_matches_local(serial, tmp_path):
     finally:
         ray.shutdown()
     assert (out / "results.csv").read_text() == (serial[1] / "results.csv").read_text()
+
+
+def test_design_episodes_keep_the_controller_on_the_nominal_model():
+    """A corner runs the scaled robot, but its controller is still designed on the nominal:
+    it must not know the draw."""
+    from mip_mj.episode import make_controller
+
+    sc = load(SCENARIO)
+    factors = dict.fromkeys(TABLE1, 1.25)
+    ep, params = sweep.episode_scenario(sc, Sweep(method="corners"), 5, factors)
+    assert params.M_b == pytest.approx(1.25 * sc.base_params().M_b)
+    assert np.allclose(make_controller(ep).K, make_controller(sc).K)
