@@ -195,8 +195,8 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
                      for i in range(2)]),
            "", f"max |K − K_paper| = {np.abs(h2.K - PAPER_K).max():.1e}.", "",
            md_table(["closed-loop poles (computed, Table 1 model)", "paper (Section IV)"],
-                    [[_c(a), _c(b)] for a, b in zip(h2.closed_loop_poles(), sorted(PAPER_POLES, key=lambda z: z.real),
-                                                    strict=True)]),
+                    [[_c(a), _c(b)] for a, b in zip(sorted(h2.closed_loop_poles(), key=lambda z: (z.real, z.imag)),
+                                                    sorted(PAPER_POLES, key=lambda z: (z.real, z.imag)), strict=True)]),
            "", "Same pattern (two fast real poles from the pitch-rate gain, a slow complex pair and two slow real "
            "poles); the fast poles differ because the paper's model numbers differ from its Table 1 (above).", ""]
 
