@@ -26,6 +26,7 @@ import numpy as np
 import controllers
 from mip_mj.episode import make_controller, simulate
 from mip_mj.linear import simulate_linear, state_space
+from mip_mj.logs.episode import run_logged
 from mip_mj.plant import MODEL_PATH, compile_model, model_spec
 from mip_mj.scenario import load
 from mip_mj.sweep import episode_seeds, run_episode
@@ -73,8 +74,6 @@ def closed_loop_us(name: str, duration: float) -> float:
 
 
 def whole_run_s(duration: float, logs: bool) -> float:
-    from mip_mj.run import run_logged
-
     sc = load(DISTURBANCE, [f"sim.duration={duration}"])
     folder = Path(tempfile.mkdtemp(prefix="mip-bench-"))
     try:

@@ -43,7 +43,6 @@ class Disturbances:
             self.windows.append((on, off, amp))
         self._edges = np.array(sorted({e for w in self.windows for e in w[:2]}), dtype=np.int64)
         self.value = np.zeros(8)  # DISTURBANCE_NAMES, last applied
-        self._point = np.zeros(3)
 
     def __bool__(self) -> bool:
         return bool(self.items)

@@ -141,8 +141,3 @@ class StateMap:
         data.qvel[self._vadr_r] = vr / self.radius - phid
         data.qvel[self._vadr_l] = vl / self.radius - phid
         mujoco.mj_forward(self.model, data)
-
-
-def paper_state(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
-    """Convenience: the paper's 6-state of ``data`` as a new array."""
-    return StateMap(model).read(data, np.zeros(6))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from mip_mj.outcome import PAPER_TABLE2, Outcome
@@ -92,7 +91,3 @@ def side_by_side(records: list[dict[str, Any]]) -> str:
         lines.append(f"  {label + ' [' + unit + ']':34s} {vals}")
     return "\n".join(lines)
 
-
-def finite_or_none(d: dict[str, Any]) -> dict[str, Any]:
-    """JSON cannot hold NaN/inf: map them to None."""
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}

@@ -33,6 +33,7 @@ from scipy.stats import qmc
 
 from mip_mj import scenario as scenario_mod
 from mip_mj.episode import episode_params, simulate
+from mip_mj.logs.episode import run_logged
 from mip_mj.metrics import response_metrics
 from mip_mj.outcome import evaluate
 from mip_mj.output import write_atomic
@@ -272,7 +273,7 @@ class Progress:
 
             self.bar = tqdm(total=total, initial=initial, unit="ep", file=sys.stderr)
 
-    def update(self, failed: bool) -> None:
+    def update(self) -> None:
         if self.bar is not None:
             self.bar.update(1)
 
@@ -326,7 +327,7 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append(row)
                 log.write(json.dumps(row) + "\n")
                 log.flush()
-                progress.update(not row["success"])
+                progress.update()
     except KeyboardInterrupt:
         interrupted = True
     except ScenarioError as e:
@@ -381,8 +382,6 @@ def prepare_out(out: Path, config: dict[str, Any], resume: bool) -> dict[int, di
 def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: int, n: int,
               folder: Path) -> list[str]:
     """Re-run the worst episodes with MCAP and Rerun logging (deterministic: same rows)."""
-    from mip_mj.run import run_logged
-
     files: list[str] = []
     factors = design(sweep, master, n)
     for r in worst(rows, sweep.keep_worst):

@@ -1,0 +1,58 @@
+"""One episode with its log files: the MCAP streamed while it runs, then the Rerun
+recording, the optional .npz trajectory and the .json summary, each written under a
+temporary name and renamed when complete, never over an existing file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import mujoco
+
+import mip_mj
+from mip_mj.episode import episode_params, simulate
+from mip_mj.logs import mcap as mcap_log
+from mip_mj.logs import npz
+from mip_mj.logs import rerun as rerun_log
+from mip_mj.outcome import Outcome, evaluate
+from mip_mj.output import unique_stem, write_atomic
+from mip_mj.params import MipParams
+from mip_mj.scenario import Scenario
+from mip_mj.summary import as_json
+from mip_mj.trajectory import Trajectory
+
+
+def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool,
+               params: MipParams | None = None) -> tuple[Trajectory, Outcome, dict]:
+    """Run the episode (``params``: a given parameter set, else the scenario's draw),
+    streaming the MCAP while it runs; then write the .rrd, the .npz trajectory and the
+    .json summary. Every file is written under a temporary name and
+    renamed when complete; nothing existing is overwritten."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if mcap else ())
+                + ((".rrd",) if rerun else ()))
+    pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
+    stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
+    files = {s: stem.with_name(stem.name + s) for s in suffixes}
+    params = episode_params(sc, sc.seed) if params is None else params
+    meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
+            "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
+                    "source": sc.source}}
+    sink = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every) if mcap else None
+    try:
+        traj = simulate(sc, params, sink=sink, on_model=sink.open if sink else None)
+        if sink:
+            sink.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
+    except BaseException:
+        if sink:
+            sink.abort()
+        raise
+    outcome = evaluate(sc, traj)
+    record = as_json(sc, traj, outcome, [str(f) for f in files.values()])
+    if rerun:
+        rerun_log.write(files[".rrd"], traj, traj.meta["model"], pose_every=pose_every)
+    if ".npz" in files:
+        npz_meta = {**meta, "status": traj.status, "reason": traj.reason}
+        write_atomic(files[".npz"], lambda p: npz.write(p, traj, npz_meta))
+    write_atomic(files[".json"], lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))
+    return traj, outcome, record
