@@ -142,3 +142,6 @@ def test_killed_run_loses_at_most_one_second(tmp_path):
     assert np.array_equal(np.column_stack([log.topics["/mip/state"][k] for k in STATE_NAMES]), ref.state[:n])
     rebuilt, _ = replay.trajectory_from_mcap(log)
     assert rebuilt.status == "truncated" and rebuilt.n == n
+    out = tmp_path / "recovered.rrd"
+    assert replay.main([str(parts[0]), "--save", str(out)]) == 0  # the replay command recovers it too
+    assert subprocess.run([RERUN, "rrd", "verify", str(out)], capture_output=True).returncode == 0
