@@ -153,17 +153,17 @@ def table(r: dict[str, Any]) -> str:
     b = r["bare"]["python_loop_us"]
     lines = [f"machine: {r['machine']['cpu']}, {r['machine']['cores']} cores, Python {r['machine']['python']}, "
              f"MuJoCo {r['machine']['mujoco']}",
-             f"{'what':44s} {'µs/step':>9s} {'steps/s':>10s} {'× bare':>7s}",
-             f"{'bare mj_step, Python loop':44s} {b:9.2f} {1e6 / b:10.0f} {1.0:7.2f}",
-             f"{'bare mj_step(m, d, n)':44s} {r['bare']['nstep_us']:9.2f} {1e6 / r['bare']['nstep_us']:10.0f} "
+             f"{'what':50s} {'µs/step':>9s} {'steps/s':>10s} {'× bare':>7s}",
+             f"{'bare mj_step, Python loop':50s} {b:9.2f} {1e6 / b:10.0f} {1.0:7.2f}",
+             f"{'bare mj_step(m, d, n)':50s} {r['bare']['nstep_us']:9.2f} {1e6 / r['bare']['nstep_us']:10.0f} "
              f"{r['bare']['nstep_us'] / b:7.2f}"]
     for n, us in r["closed_loop_us"].items():
-        lines.append(f"{'closed loop, ' + n + ' (nominal.yaml), logs off':44s} {us:9.2f} {1e6 / us:10.0f} "
+        lines.append(f"{'closed loop, ' + n + ' (nominal.yaml), logs off':50s} {us:9.2f} {1e6 / us:10.0f} "
                      f"{us / b:7.2f}")
     for key, label in (("run_without_logs", "mip_mj.run disturbance 60 s − 5 s, logs off"),
                        ("run_with_logs", "mip_mj.run disturbance 60 s − 5 s, MCAP + Rerun")):
         v = r[key]
-        lines.append(f"{label:44s} {v['us_per_step']:9.2f} {1e6 / v['us_per_step']:10.0f} {v['ratio_to_bare']:7.2f}")
+        lines.append(f"{label:50s} {v['us_per_step']:9.2f} {1e6 / v['us_per_step']:10.0f} {v['ratio_to_bare']:7.2f}")
     s = r["sweep"]
     lines += [f"sweep: {s['episodes_per_s']:.2f} episodes/s on one core ({s['episode_s']:.3f} s for "
               f"{s['simulated_s']:.0f} s simulated); per-episode overhead {100 * s['overhead_fraction']:.1f} % "
