@@ -63,6 +63,9 @@ def make_controller(scenario: Scenario) -> controllers.Controller:
     return controllers.make(spec.name, A, B, scenario.sim.control_period, **spec.params)
 
 
+#: MuJoCo's mjMAXVAL: a larger control is zeroed by MuJoCo with a warning, so the loop stops first.
+MAX_TORQUE = 1e10
+
 #: Called as ``sink(traj, i0, i1)`` when samples i0:i1 of the (preallocated) trajectory are final.
 ChunkSink = Callable[[Trajectory, int, int], None]
 
@@ -81,6 +84,8 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     sim = scenario.sim
     spec = model_spec(params, scenario.model_path() or MODEL_PATH)
     spec.option.timestep = sim.timestep
+    for actuator in spec.actuators:  # the model's motors saturate where the loop does
+        actuator.ctrlrange = [-scenario.actuator.torque_limit, scenario.actuator.torque_limit]
     model = spec.compile()
     data = mujoco.MjData(model)
     smap = StateMap(model)
@@ -133,8 +138,8 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
             traj.u[k] = traj.u[k - 1] if k else 0.0
             break
         T1, T2 = float(cmd[0]), float(cmd[1])
-        if not (math.isfinite(T1) and math.isfinite(T2)):
-            traj.status, traj.reason = "diverged", f"controller returned non-finite torque at t = {t:.3f} s"
+        if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):  # NaN fails too
+            traj.status, traj.reason = "diverged", f"controller returned torque {T1:g}, {T2:g} at t = {t:.3f} s"
             break
         T1, T2 = min(max(T1, -limit), limit), min(max(T2, -limit), limit)  # saturation
         data.ctrl[0], data.ctrl[1] = T1, T2

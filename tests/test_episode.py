@@ -69,6 +69,10 @@ def test_saturation_clips_the_applied_torque():
     assert np.abs(tr.u_cmd).max() > 0.4  # the command asked for more
     sat = np.abs(tr.u_cmd[:-1]) > 0.4
     assert np.allclose(np.abs(tr.u[:-1][sat]), 0.4)
+    # and the model's motors are limited to the same range (a larger limit is not capped by the XML's)
+    assert np.allclose(tr.meta["model"].actuator_ctrlrange, [[-0.4, 0.4], [-0.4, 0.4]])
+    wide = simulate(validate({"sim": {"duration": 0.01}, "actuator": {"torque_limit": 4.0}}))
+    assert np.allclose(wide.meta["model"].actuator_ctrlrange, [[-4.0, 4.0], [-4.0, 4.0]])
 
 
 def test_control_rate_holds_the_torque_between_updates():
@@ -100,10 +104,25 @@ def test_fall_ends_the_episode_with_a_reason_and_a_valid_log(tmp_path, capsys):
     assert log.topics["/mip/state"]["t"][-1] == pytest.approx(rec["duration"])
 
 
+@controllers.register("test_huge")
+class HugeController(controllers.Controller):
+    def __call__(self, t, x, r):
+        return np.full(2, 1e9) if t >= 0.3 else np.zeros(2)
+
+
+def test_mujoco_instability_is_detected_and_reported():
+    """A finite but absurd torque makes MuJoCo reset the data (bad qacc): the loop notices."""
+    sc = validate({"sim": {"duration": 2.0}, "controller": {"name": "test_huge"},
+                   "actuator": {"torque_limit": 1e9}})
+    tr = simulate(sc)
+    assert tr.status == "diverged" and "MuJoCo instability" in tr.reason
+    assert tr.t[-1] == pytest.approx(0.3)
+
+
 def test_divergence_is_reported_not_raised():
     sc = validate({"sim": {"duration": 2.0}, "controller": {"name": "test_nan"}})
     tr = simulate(sc)
-    assert tr.status == "diverged" and tr.t[-1] < 1.0
+    assert tr.status == "diverged" and tr.t[-1] < 1.0 and "torque nan" in tr.reason
     assert np.all(np.isfinite(tr.state))
 
 
