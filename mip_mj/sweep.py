@@ -61,7 +61,7 @@ def design(sweep: Sweep, master: int, n: int) -> list[dict[str, float] | None]:
         if n < len(corners):  # a seeded subset, in corner order
             pick = np.random.default_rng(master).choice(len(corners), size=n, replace=False)
             corners = [corners[i] for i in sorted(pick)]
-        rows = [corners[i % len(corners)] for i in range(n)]
+        rows = [corners[i % len(corners)] for i in range(n)]  # n > 2^k repeats them, with new seeds
     else:  # Latin hypercube on [-1, 1]^k
         rows = (2 * qmc.LatinHypercube(d=k, seed=master).random(n) - 1).tolist()
     return [{name: 1.0 + f * v for name, v in zip(sweep.names, row, strict=True)} for row in rows]
@@ -124,8 +124,7 @@ def run_ray(sc: Scenario, tasks: list[Task], address: str | None) -> Iterator[di
     except ImportError:
         raise ScenarioError("--executor ray needs Ray: pip install -e '.[ray]'") from None
     if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 runtime_env=None if address is None else {"working_dir": None})
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
     remote = ray.remote(run_episode)
     sc_ref = ray.put(sc)
     pending = [remote.remote(sc_ref, *t) for t in tasks]
