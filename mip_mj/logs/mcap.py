@@ -23,6 +23,7 @@ killed run leaves ``.<name>.part-<pid>``; :func:`read` recovers every finished c
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -234,26 +235,25 @@ def _read_truncated(f: IO[bytes], take, log: McapLog) -> None:
                 log.metadata[rec.name] = json.loads(rec.metadata["json"])
             elif isinstance(rec, Attachment):
                 log.attachments[rec.name] = rec.data
-    except Exception:  # noqa: BLE001  (any decode error at the cut: keep what was read)
+    except Exception:  # whatever the cut breaks (EOF, CRC, zstd, struct): keep what was read
         pass
 
 
-def _decode_frame(data: bytes) -> tuple[str, float, tuple, tuple]:
-    """Decode a foxglove.FrameTransform protobuf (fields: 1 timestamp, 2 parent, 3 child,
-    4 translation, 5 rotation) with the protobuf runtime."""
+@functools.cache
+def _frame_class() -> type:
+    """The protobuf message class of foxglove.FrameTransform, from the schema it is logged with."""
     from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-    global _FT_CLASS
-    if _FT_CLASS is None:
-        fds = descriptor_pb2.FileDescriptorSet.FromString(FrameTransform.get_schema().data)
-        pool = descriptor_pool.DescriptorPool()
-        for fd in fds.file:
-            pool.Add(fd)
-        _FT_CLASS = message_factory.GetMessageClass(pool.FindMessageTypeByName("foxglove.FrameTransform"))
-    m = _FT_CLASS.FromString(data)
+    fds = descriptor_pb2.FileDescriptorSet.FromString(FrameTransform.get_schema().data)
+    pool = descriptor_pool.DescriptorPool()
+    for fd in fds.file:
+        pool.Add(fd)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName("foxglove.FrameTransform"))
+
+
+def _decode_frame(data: bytes) -> tuple[str, float, tuple, tuple]:
+    """(child frame, t, translation, quaternion xyzw) of one logged FrameTransform."""
+    m = _frame_class().FromString(data)
     t = m.timestamp.seconds + m.timestamp.nanos * 1e-9
     tr, q = m.translation, m.rotation
     return m.child_frame_id, t, (tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w)
-
-
-_FT_CLASS = None
