@@ -86,8 +86,12 @@ def side_by_side(records: list[dict[str, Any]]) -> str:
     names = [r["controller"] for r in records]
     lines = [f"  {'':34s} " + " ".join(f"{n:>10s}" for n in names)]
     lines.append(f"  {'verdict':34s} " + " ".join(f"{'PASS' if r['success'] else 'FAIL':>10s}" for r in records))
+    lines.append(f"  {'episode':34s} " + " ".join(f"{r['status']:>10s}" for r in records))
     for key, label, unit in ROWS:
         vals = " ".join(f"{fmt(r['metrics'].get(key)):>10s}" for r in records)
         lines.append(f"  {label + ' [' + unit + ']':34s} {vals}")
+    for r in records:
+        if r["failures"]:
+            lines.append(f"  {r['controller']}: " + "; ".join(r["failures"]))
     return "\n".join(lines)
 
