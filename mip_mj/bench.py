@@ -93,18 +93,17 @@ def sweep_costs(n: int) -> dict[str, float]:
     rows = [run_episode(sc, i, seeds[i], None) for i in range(n)]
     per_episode = (time.perf_counter() - t) / n
     compile_s = best_of(lambda: model_spec().compile(), repeat=5)
-    xml_s = best_of(lambda: model_spec().to_xml(), repeat=5)
     design_s = best_of(lambda: make_controller(sc), repeat=5)
     t = time.perf_counter()
     with ProcessPoolExecutor(max_workers=2) as pool:
         list(pool.map(_noop, range(2)))
     worker_start_s = time.perf_counter() - t
     write_s = best_of(lambda: [json.dumps(r) for r in rows], repeat=3) / n
-    overhead = compile_s + xml_s + design_s + write_s
+    overhead = compile_s + design_s + write_s
     sim_only = per_episode - overhead
     return {
         "episodes_per_s": 1.0 / per_episode, "episode_s": per_episode, "simulated_s": sc.sim.duration,
-        "model_compile_s": compile_s, "mjcf_text_s": xml_s, "controller_design_s": design_s,
+        "model_compile_s": compile_s, "controller_design_s": design_s,
         "result_writing_s": write_s, "worker_start_s": worker_start_s,
         "overhead_fraction": (overhead + worker_start_s / max(n, 1)) / sim_only,
     }
@@ -167,7 +166,7 @@ def table(r: dict[str, Any]) -> str:
     s = r["sweep"]
     lines += [f"sweep: {s['episodes_per_s']:.2f} episodes/s on one core ({s['episode_s']:.3f} s for "
               f"{s['simulated_s']:.0f} s simulated); per-episode overhead {100 * s['overhead_fraction']:.1f} % "
-              f"(compile {1e3 * s['model_compile_s']:.1f} ms, MJCF text {1e3 * s['mjcf_text_s']:.1f} ms, "
+              f"(compile {1e3 * s['model_compile_s']:.1f} ms, "
               f"controller design {1e3 * s['controller_design_s']:.1f} ms, "
               f"result {1e3 * s['result_writing_s']:.2f} ms, "
               f"worker start {1e3 * s['worker_start_s']:.0f} ms per pool)",

@@ -100,10 +100,11 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     fall = scenario.success.fall_angle
 
     traj = Trajectory.allocate(n_ctrl + 1, model.nq, ctrl.signal_names)
-    traj.meta.update(seed=seed, params=params.as_dict(), controller=ctrl.name, mjcf=spec.to_xml())
+    traj.meta.update(seed=seed, params=params.as_dict(), controller=ctrl.name)
     initial = np.array([getattr(scenario.initial, k) for k in STATE_NAMES])
     smap.write(data, initial)
     if on_model is not None:
+        traj.meta["mjcf"] = spec.to_xml()  # the compiled model, for loggers (sweeps skip it)
         on_model(model, traj)
     every = max(1, round(chunk_seconds / sim.control_period))
     written = 0
@@ -130,7 +131,8 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
                            if math.isfinite(phi) else f"non-finite state at t = {t:.3f} s")
             break
         meas = x if noise is None else x + noise[k]
-        traj.measured[k] = meas
+        if noise is not None:
+            traj.measured[k] = meas
         cmd = ctrl(t, meas, traj.reference[k])
         traj.u_cmd[k] = cmd
         traj.signals[k] = ctrl.signals
@@ -161,6 +163,8 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
             traj.status = "diverged"
             traj.reason = f"MuJoCo instability (bad qacc/qpos/qvel) after t = {t:.3f} s"
             break
+    if noise is None:
+        traj.measured[: traj.n] = traj.state[: traj.n]  # the controller saw the true state
     if sink is not None and traj.n > written:
         sink(traj, written, traj.n)
     out = traj.truncated()
