@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
 from collections.abc import Callable
 from typing import Any, ClassVar
 
@@ -61,9 +62,19 @@ def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
     return deco
 
 
+#: The entry-point group through which an installed package offers controllers:
+#: ``[project.entry-points."mip_mj.controllers"] mine = "mypkg.module:MyController"``.
+ENTRY_POINT_GROUP = "mip_mj.controllers"
+
+
+def installed() -> dict[str, importlib.metadata.EntryPoint]:
+    """Controllers offered by installed packages (entry points), by name; not yet imported."""
+    return {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
 def available() -> list[str]:
-    """Names of the registered controllers."""
-    return sorted(_REGISTRY)
+    """Names of the registered controllers and of those installed packages offer."""
+    return sorted(set(_REGISTRY) | set(installed()))
 
 
 def lookup(name: str) -> type[Controller]:
@@ -71,6 +82,15 @@ def lookup(name: str) -> type[Controller]:
     (importing the module registers nothing; the class is used as is)."""
     if name in _REGISTRY:
         return _REGISTRY[name]
+    plugin = installed().get(name)
+    if plugin is not None:
+        try:
+            cls = plugin.load()
+        except Exception as e:
+            raise ValueError(f"controller {name!r} (entry point {plugin.value}): cannot load: {e}") from None
+        if not (isinstance(cls, type) and issubclass(cls, Controller)):
+            raise ValueError(f"controller {name!r} (entry point {plugin.value}) is not a mip_mj.controllers.Controller")
+        return cls
     if ":" in name:
         module, _, attr = name.partition(":")
         try:
@@ -78,7 +98,7 @@ def lookup(name: str) -> type[Controller]:
         except (ImportError, AttributeError) as e:
             raise ValueError(f"cannot import controller {name!r}: {e}") from None
         if not (isinstance(cls, type) and issubclass(cls, Controller)):
-            raise ValueError(f"{name!r} is not a controllers.Controller subclass")
+            raise ValueError(f"{name!r} is not a mip_mj.controllers.Controller subclass")
         return cls
     raise ValueError(f"unknown controller {name!r}; available: {', '.join(available())}")
 

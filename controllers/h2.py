@@ -12,8 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg
-
-from controllers.base import Controller, register
+from mip_mj.controllers.base import Controller, register
 
 #: Weights that reproduce the paper's printed K (Section IV) on the Table 1 model: fitted
 #: to the printed gain (diag Q to 4 digits, R = 0.8·I); see tests/test_h2.py.

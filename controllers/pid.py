@@ -11,8 +11,7 @@ Defaults are of the same size as the paper's H₂ gain, so the two are comparabl
 from __future__ import annotations
 
 import numpy as np
-
-from controllers.base import Controller, register
+from mip_mj.controllers.base import Controller, register
 
 
 @register("pid")

@@ -27,9 +27,8 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 import scipy.signal
-
-from controllers.base import Controller, register
-from controllers.h2 import H2StateFeedback
+from mip_mj.controllers.base import Controller, register
+from mip_mj.controllers.h2 import H2StateFeedback
 
 #: Default closed-loop poles (1/s) of the pole-placement gain for SMC alone: deliberately
 #: slow and well damped, as the paper's SMC-alone response (Fig. 4, settling in ~15 s).

@@ -29,9 +29,8 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 import scipy.signal
-
-from controllers.base import Controller, register
-from controllers.h2 import PAPER_Q
+from mip_mj.controllers.base import Controller, register
+from mip_mj.controllers.h2 import PAPER_Q
 
 #: IBSMC sliding-motion poles (1/s) on the 8-state augmented model (8 − 2 = 6 poles).
 IBSMC_POLES = (-0.8, -1.0, -1.2, -1.5, -2.5, -3.0)

@@ -23,7 +23,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-import controllers
+from mip_mj import controllers
 from mip_mj.episode import make_controller, simulate
 from mip_mj.linear import simulate_linear, state_space
 from mip_mj.logs.episode import run_logged
@@ -31,10 +31,7 @@ from mip_mj.plant import MODEL_PATH, compile_model, model_spec
 from mip_mj.scenario import load
 from mip_mj.sweep import episode_seeds, run_episode
 
-ROOT = Path(__file__).resolve().parent.parent
-DISTURBANCE = ROOT / "scenarios" / "disturbance.yaml"
-NOMINAL = ROOT / "scenarios" / "nominal.yaml"
-ROBUSTNESS = ROOT / "scenarios" / "robustness.yaml"
+DISTURBANCE, NOMINAL, ROBUSTNESS = "disturbance", "nominal", "robustness"  # shipped scenarios
 
 
 def best_of(fn, repeat: int = 3) -> float:
@@ -174,8 +171,8 @@ def table(r: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m mip_mj.bench", description=__doc__)
+def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.bench") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__)
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--quick", action="store_true", help="shorter runs (a smoke test, noisier figures)")
     args = p.parse_args(argv)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-import controllers
+from mip_mj import controllers
 from mip_mj.disturbance import Disturbances
 from mip_mj.linear import state_space
 from mip_mj.params import MipParams

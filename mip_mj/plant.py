@@ -17,8 +17,9 @@ import mujoco
 import numpy as np
 
 from mip_mj.params import NOMINAL, MipParams
+from mip_mj.shipped import model_path
 
-MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "mip.xml"
+MODEL_PATH = model_path()  # models/mip.xml, shipped inside the package
 
 #: Indices into the paper's state vector (eq. 13).
 X, XDOT, PSI, PSIDOT, PHI, PHIDOT = range(6)

@@ -81,8 +81,8 @@ def rerun_cli() -> str:
     return exe
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m mip_mj.replay", description=__doc__,
+def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.replay") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("log", help="an episode log: .mcap (also a truncated .part file) or .rrd")
     p.add_argument("--save", metavar="OUT.rrd", help="write the Rerun recording here and exit")

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-import controllers
-from controllers.h2 import PAPER_K, PAPER_POLES
+from mip_mj import controllers
+from mip_mj.controllers.h2 import PAPER_K, PAPER_POLES
 from mip_mj.episode import make_controller, reference_table, simulate
 from mip_mj.fidelity import growth_rate, pulse_response
 from mip_mj.linear import PAPER_UNSTABLE_POLE, coefficients, open_loop_poles, simulate_linear, state_space
@@ -28,8 +28,6 @@ from mip_mj.scenario import Scenario, load
 from mip_mj.summary import fmt
 from mip_mj.trajectory import Trajectory
 
-ROOT = Path(__file__).resolve().parent.parent
-SCENARIOS = ROOT / "scenarios"
 LABELS = ("x [m]", "ẋ [m/s]", "ψ [rad]", "ψ̇ [rad/s]", "φ [rad]", "φ̇ [rad/s]")
 TABLE2_ROWS = (("ibsmc", "IBSMC"), ("optimal_smc", "Optimal SMC"), ("h2smc", "H₂ SMC"))
 TABLE2_KEYS = (("position_settling_time", "x t_s [s]"), ("position_rise_time", "x t_r [s]"),
@@ -210,7 +208,7 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
                                            ("h2smc", "fig6_h2smc_states.png", "fig7_h2smc_control.png", "H₂-SMC")):
         over = [f"controller.name={name}", "controller.params={}"] + (
             ["sim.duration=20"] if name == "smc" and not quick else sets)
-        sc = load(SCENARIOS / "tracking.yaml", over)
+        sc = load("tracking", over)
         tr = simulate(sc)
         runs[name] = tr
         lin = linear_run(sc)
@@ -220,13 +218,13 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
 
     # --- Fig 8: parameter variation ---------------------------------------------------------
     n_draws = 3 if quick else 10
-    sc = load(SCENARIOS / "tracking.yaml", sets)
+    sc = load("tracking", sets)
     var = [("nominal", simulate(sc))]
     for seed in range(n_draws):
-        scv = load(SCENARIOS / "tracking.yaml", [*sets, "robot.randomize.fraction=0.25"])
+        scv = load("tracking", [*sets, "robot.randomize.fraction=0.25"])
         var.append((f"±25 % draw, seed {seed}", simulate(scv, seed=seed)))
     for corner in (0.75, 1.25):
-        scc = load(SCENARIOS / "tracking.yaml", sets)
+        scc = load("tracking", sets)
         params = scc.base_params().scaled(dict.fromkeys(("M_b", "M_w", "h", "R", "l", "I_x", "I_z", "I_a"), corner))
         var.append((f"all × {corner}", simulate(scc, params)))
     overlay_figure(out / "fig8_uncertainty.png", "H₂-SMC, ±25 % parameter variation (paper Fig. 8)", var)
@@ -247,8 +245,8 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
         Av, Bv = state_space(pv)
         fast = np.sort(np.linalg.eigvals(Av - Bv @ h2.K).real)[0]
         fast_rate = [*sets, "sim.timestep=0.0005", "sim.control_period=0.0005"]
-        retry = simulate(load(SCENARIOS / "tracking.yaml", fast_rate), pv)
-        h2_alone = simulate(load(SCENARIOS / "tracking.yaml", [*sets, "controller.name=h2", "controller.params={}"]),
+        retry = simulate(load("tracking", fast_rate), pv)
+        h2_alone = simulate(load("tracking", [*sets, "controller.name=h2", "controller.params={}"]),
                             pv)
         md += [f"- **{label} fell** ({tr.reason}). There b5 = {pc.b5:.0f} rad·s⁻²/N·m (nominal {c.b5:.0f}), so the "
                f"nominal gain's fastest closed-loop mode moves to {fast:.0f} s⁻¹ (nominal "
@@ -258,11 +256,11 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
     md += ["![](fig8_uncertainty.png)", ""]
 
     # --- Fig 9: disturbance -----------------------------------------------------------------
-    scd = load(SCENARIOS / "disturbance.yaml", sets if not quick else ["sim.duration=7"])
+    scd = load("disturbance", sets if not quick else ["sim.duration=7"])
     trd = simulate(scd)
     runs_d = [("H₂-SMC", trd)]
     for other in ("h2",):
-        runs_d.append(("H₂ alone", simulate(load(SCENARIOS / "disturbance.yaml",
+        runs_d.append(("H₂ alone", simulate(load("disturbance",
                                             [*([] if not quick else ["sim.duration=7"]), f"controller.name={other}",
                                              "controller.params={}"]))))
     overlay_figure(out / "fig9_disturbance.png", "1 N·m matched disturbance at 4.5 s for 1 s (paper Fig. 9)",
@@ -282,7 +280,7 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
     rows, table = [], {}
     for name, label in TABLE2_ROWS:
         over = [f"controller.name={name}", "controller.params={}", "sim.duration=" + ("8" if quick else "30")]
-        sc = load(SCENARIOS / "tracking.yaml", over)
+        sc = load("tracking", over)
         tr = simulate(sc)
         m = evaluate(sc, tr).metrics
         table[name] = m
@@ -293,7 +291,7 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
         cells.append(f"{m['phi_min_deg']:.2f} to {m['phi_max_deg']:.2f} "
                      f"({paper['phi_min_deg']} to {paper['phi_max_deg']})")
         rows.append(cells)
-    sm = evaluate(load(SCENARIOS / "tracking.yaml", ["controller.name=smc", "controller.params={}",
+    sm = evaluate(load("tracking", ["controller.name=smc", "controller.params={}",
                                                      "sim.duration=" + ("8" if quick else "30")]), runs["smc"]).metrics
     table["smc"] = sm
     numbers["table2"] = table
@@ -312,8 +310,8 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
     return numbers
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m mip_mj.report", description=__doc__,
+def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.report") -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="report", help="output folder (default: report/)")
     p.add_argument("--quick", action="store_true", help="short runs (for tests)")

@@ -14,6 +14,7 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from mip_mj import shipped
 from mip_mj.params import TABLE1, MipParams
 
 PARAM_NAMES = (*TABLE1, "g", "I_y")
@@ -276,9 +277,32 @@ def apply_override(doc: dict[str, Any], assignment: str) -> None:
         node[last] = parse_value(value)
 
 
+def locate(name: str | Path) -> Path:
+    """A scenario file: ``name`` if it exists, else the shipped scenario of that name
+    (``"disturbance"`` → the package's ``disturbance.yaml``)."""
+    path = Path(name)
+    if path.exists():
+        return path
+    found = shipped.scenario_path(str(name))
+    if found is not None:
+        return found
+    raise ScenarioError(f"{name}: no such file, and no shipped scenario of that name "
+                        f"(shipped: {', '.join(shipped.scenario_names())})")
+
+
+def describe_shipped() -> str:
+    """One line per shipped scenario: its name and description."""
+    lines = []
+    for name in shipped.scenario_names():
+        sc = load(name)
+        lines.append(f"{name:14s} {sc.description}")
+    return "\n".join(lines)
+
+
 def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """Read, override and validate a scenario file; raises :class:`ScenarioError`."""
-    path = Path(path)
+    """Read, override and validate a scenario (a file, or a shipped scenario's name);
+    raises :class:`ScenarioError`."""
+    path = locate(path)
     src = str(path)
     try:
         raw = path.read_bytes()

@@ -281,10 +281,11 @@ class Progress:
             self.bar.close()
 
 
-def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m mip_mj.sweep", description=__doc__,
+def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("scenario")
+    p.add_argument("scenario", nargs="?", help="scenario YAML file, or a shipped scenario's name (--list)")
+    p.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
     p.add_argument("-n", type=int, help="episodes (default: the scenario's sweep.episodes)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes")
     p.add_argument("--executor", choices=("local", "ray"), default="local")
@@ -294,11 +295,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     p.add_argument("--resume", action="store_true", help="continue a sweep in --out")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if not args.list and args.scenario is None:
+        p.error("the scenario is required (a YAML file or a shipped name; --list shows them)")
+    return args
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
+def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.sweep") -> int:
+    args = parse_args(argv, prog)
+    if args.list:
+        print(scenario_mod.describe_shipped())
+        return 0
     try:
         sc = scenario_mod.load(args.scenario, args.set)
         sweep = sc.sweep or Sweep()

@@ -4,10 +4,10 @@ import control
 import numpy as np
 import pytest
 import scipy.linalg
+from mip_mj.controllers.h2 import PAPER_K, PAPER_Q, PAPER_R, H2StateFeedback, h2_gain
+from mip_mj.controllers.smc import UnitVectorSMC
 
-import controllers
-from controllers.h2 import PAPER_K, PAPER_Q, PAPER_R, H2StateFeedback, h2_gain
-from controllers.smc import UnitVectorSMC
+from mip_mj import controllers
 from mip_mj.episode import simulate
 from mip_mj.linear import simulate_linear, state_space
 from mip_mj.scenario import validate
@@ -33,7 +33,7 @@ def test_registry_lists_builtins_and_takes_user_controllers():
             return np.zeros(2)
 
     assert isinstance(controllers.make("test_zero", A, B, DT), Zero)
-    assert isinstance(controllers.make("controllers.h2:H2StateFeedback", A, B, DT), H2StateFeedback)
+    assert isinstance(controllers.make("mip_mj.controllers.h2:H2StateFeedback", A, B, DT), H2StateFeedback)
     with pytest.raises(ValueError, match="unknown controller"):
         controllers.make("nope", A, B, DT)
     with pytest.raises(ValueError, match="h2"):
@@ -161,7 +161,7 @@ def _mujoco_run(name, **extra):
 def test_optimal_smc_surface_is_the_reduced_lqr():
     """Utkin–Young: the sliding motion of the LQR surface has the reduced LQR's poles, and
     the surface minimises the cost: perturbing M raises ∫xᵀQx on the sliding motion."""
-    from controllers.surface import reduced_system
+    from mip_mj.controllers.surface import reduced_system
 
     ctrl = controllers.make("optimal_smc", A, B, DT)
     T, A11, A12 = reduced_system(A, B)

@@ -6,8 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-import controllers
-from mip_mj import run
+from mip_mj import controllers, run
 from mip_mj.disturbance import Disturbances
 from mip_mj.episode import simulate
 from mip_mj.logs import mcap as mcap_log

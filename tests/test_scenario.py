@@ -92,7 +92,7 @@ def test_run_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
     assert rc == 2 and "sim.duration" in err and "Traceback" not in err
     assert not out.exists()
     rc, _, err = _main([str(tmp_path / "missing.yaml"), "--out", str(out)], capsys)
-    assert rc == 2 and "cannot read" in err
+    assert rc == 2 and "no such file" in err
     p = _write(tmp_path, "controller: {name: h2, params: {nonsense: 1}}")
     rc, _, err = _main([str(p), "--out", str(out)], capsys)
     assert rc == 2 and "controller" in err and "nonsense" in err

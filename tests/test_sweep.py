@@ -7,8 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import controllers
-from mip_mj import run, sweep
+from mip_mj import controllers, run, sweep
 from mip_mj.params import TABLE1
 from mip_mj.scenario import Sweep, load
 

@@ -33,17 +33,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import foxglove
 import mujoco
 import numpy as np
 import orjson
-import foxglove
 from foxglove.channels import FrameTransformChannel
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from foxglove.messages import FrameTransform, Quaternion, Timestamp, Vector3
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-import mip_mj
 from mip_mj.plant import STATE_NAMES
 from mip_mj.trajectory import DISTURBANCE_NAMES, Trajectory
 
@@ -69,7 +68,7 @@ def _wheel_geometry(model: mujoco.MjModel) -> tuple[dict[str, np.ndarray], dict[
 
 def _ts(t: float) -> Timestamp:
     sec = math.floor(t)
-    return Timestamp(sec=int(sec), nsec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    return Timestamp(sec=int(sec), nsec=round((t - sec) * 1e9) % 1_000_000_000)
 
 
 class McapSink:
@@ -114,7 +113,7 @@ class McapSink:
     def __call__(self, traj: Trajectory, i0: int, i1: int) -> None:
         """Log samples ``i0:i1`` of ``traj`` and flush them to disk."""
         t = traj.t[i0:i1].tolist()
-        ns = [int(round(v * 1e9)) for v in t]
+        ns = [round(v * 1e9) for v in t]
         control = np.column_stack([traj.u[i0:i1], traj.u_cmd[i0:i1], traj.signals[i0:i1]])
         columns = {"state": traj.state[i0:i1], "reference": traj.reference[i0:i1],
                    "control": control, "disturbance": traj.disturbance[i0:i1]}
