@@ -1,4 +1,4 @@
-"""Balance controllers for the mobile inverted pendulum.
+"""Balance controllers for the mobile inverted pendulum (``mip_mj.controllers``).
 
 Pure numpy/scipy on the paper's 6-state ``[x, ẋ, ψ, ψ̇, φ, φ̇]`` (eq. 13) and a reference
 state of the same shape; outputs are wheel torques ``[T1, T2]`` in N·m (T1 = right wheel).
@@ -6,6 +6,15 @@ Nothing here imports MuJoCo, so a controller runs on the linear model and on the
 """
 
 from mip_mj.controllers import h2, pid, smc, surface  # noqa: F401  (registers the built-in controllers)
-from mip_mj.controllers.base import Controller, available, make, register
+from mip_mj.controllers.base import (
+    Controller,
+    available,
+    check_params,
+    lookup,
+    make,
+    parameter_model,
+    register,
+    unregister,
+)
 
-__all__ = ["Controller", "available", "make", "register"]
+__all__ = ["Controller", "available", "check_params", "lookup", "make", "parameter_model", "register", "unregister"]

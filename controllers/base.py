@@ -4,10 +4,21 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
-from collections.abc import Callable
-from typing import Any, ClassVar
+import inspect
+import typing
+from collections.abc import Callable, Sequence
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
+
+#: Parameter types a controller's signature can use to declare its ranges (units go in the
+#: docstring or a ``Field(description=...)``); every parameter must also be finite.
+NonNegative = Annotated[float, Field(ge=0)]
+Positive = Annotated[float, Field(gt=0)]
+Fraction = Annotated[float, Field(ge=0, lt=1)]
+#: A weight: a scalar (times I), a diagonal, or a full matrix.
+Weights = float | Sequence[float] | Sequence[Sequence[float]]
 
 
 class Controller:
@@ -18,6 +29,10 @@ class Controller:
     call, ``signals`` holds the values of ``signal_names`` (controller internals such as
     ``u_eq``, ``u_sw``, ``s``) for logging; the loop never needs to know which controller
     it runs.
+
+    A scenario's ``controller.params`` are the keyword parameters of ``__init__`` (after
+    A, B, dt): their names, type hints (``Positive``, ``NonNegative``, ...) and defaults
+    are the declaration that :func:`parameter_model` validates against before anything runs.
     """
 
     name: ClassVar[str] = ""
@@ -72,6 +87,12 @@ def installed() -> dict[str, importlib.metadata.EntryPoint]:
     return {ep.name: ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
 
 
+def unregister(name: str) -> None:
+    """Remove a controller registered with :func:`register` (tests clean up with this)."""
+    cls = _REGISTRY.pop(name)
+    cls.name = ""
+
+
 def available() -> list[str]:
     """Names of the registered controllers and of those installed packages offer."""
     return sorted(set(_REGISTRY) | set(installed()))
@@ -103,10 +124,64 @@ def lookup(name: str) -> type[Controller]:
     raise ValueError(f"unknown controller {name!r}; available: {', '.join(available())}")
 
 
-def make(name: str, A: np.ndarray, B: np.ndarray, dt: float, **params: Any) -> Controller:
-    """Build a controller by registry name with its parameters."""
+_DESIGN_ARGS = {"self", "A", "B", "dt"}
+
+
+def _declared(cls: type) -> dict[str, tuple[Any, Any]]:
+    """(type hint, default) of every scenario parameter of ``cls``: the keyword parameters
+    with defaults of its ``__init__``, and of its bases' where it passes ``**kwargs`` on."""
+    out: dict[str, tuple[Any, Any]] = {}
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        if klass is Controller:
+            break
+        hints = typing.get_type_hints(init, include_extras=True)
+        more = False
+        for p in inspect.signature(init).parameters.values():
+            if p.kind is p.VAR_KEYWORD:
+                more = True
+            elif p.name not in _DESIGN_ARGS and p.default is not p.empty and p.name not in out:
+                out[p.name] = (hints.get(p.name, Any), p.default)
+        if not more:
+            break
+    return out
+
+
+def parameter_model(cls: type[Controller]) -> type[BaseModel]:
+    """The pydantic model of ``cls``'s parameters (unknown names, wrong types, NaN/inf and
+    out-of-range values are refused)."""
+    fields = {name: (hint, default) for name, (hint, default) in _declared(cls).items()}
+    config = ConfigDict(extra="forbid", allow_inf_nan=False, arbitrary_types_allowed=True)
+    return create_model(f"{cls.__name__}Params", __config__=config, **fields)
+
+
+def check_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
+    """The parameters of controller ``name`` validated and converted (``"1e-3"`` → 0.001);
+    raises ValueError with one line per problem, ``params.<key>: what is wrong``."""
     cls = lookup(name)
+    model = parameter_model(cls)
     try:
-        return cls(A, B, dt, **params)
-    except TypeError as e:
+        checked = model.model_validate(params)
+    except ValidationError as e:
+        takes = ", ".join(model.model_fields) or "no parameters"
+        lines = []
+        for err in e.errors():
+            key = ".".join(str(p) for p in err["loc"])
+            msg = (f"unknown parameter of {name!r} (it takes: {takes})" if err["type"] == "extra_forbidden"
+                   else err["msg"])
+            lines.append(f"params.{key}: {msg}")
+        raise ValueError("\n".join(lines)) from None
+    return {k: getattr(checked, k) for k in checked.model_fields_set}
+
+
+def make(name: str, A: np.ndarray, B: np.ndarray, dt: float, **params: Any) -> Controller:
+    """Build a controller by registry name with its (validated) parameters; a design that
+    cannot be made (e.g. an unstable surface) raises ValueError."""
+    cls = lookup(name)
+    checked = check_params(name, params)
+    try:
+        return cls(A, B, dt, **checked)
+    except (TypeError, ValueError, np.linalg.LinAlgError) as e:
         raise ValueError(f"controller {name!r}: {e}") from None

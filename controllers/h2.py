@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg
-from mip_mj.controllers.base import Controller, register
+from mip_mj.controllers.base import Controller, Weights, register
 
 #: Weights that reproduce the paper's printed K (Section IV) on the Table 1 model: fitted
 #: to the printed gain (diag Q to 4 digits, R = 0.8·I); see tests/test_h2.py.
@@ -87,8 +87,8 @@ class H2StateFeedback(StateFeedback):
         A: np.ndarray,
         B: np.ndarray,
         dt: float,
-        Q: float | Sequence[float] | None = None,
-        R: float | Sequence[float] | None = None,
+        Q: Weights | None = None,
+        R: Weights | None = None,
         N: Sequence[Sequence[float]] | None = None,
         C1: Sequence[Sequence[float]] | None = None,
         D12: Sequence[Sequence[float]] | None = None,

@@ -11,7 +11,7 @@ Defaults are of the same size as the paper's H₂ gain, so the two are comparabl
 from __future__ import annotations
 
 import numpy as np
-from mip_mj.controllers.base import Controller, register
+from mip_mj.controllers.base import Controller, NonNegative, Positive, register
 
 
 @register("pid")
@@ -25,14 +25,14 @@ class PidCascade(Controller):
         A: np.ndarray,
         B: np.ndarray,
         dt: float,
-        k_px: float = 0.20,
-        k_dx: float = 0.27,
-        k_ix: float = 0.01,
-        k_pphi: float = 5.4,
-        k_dphi: float = 1.26,
-        k_ppsi: float = 0.79,
-        k_dpsi: float = 0.79,
-        max_tilt: float = 0.2,
+        k_px: NonNegative = 0.20,
+        k_dx: NonNegative = 0.27,
+        k_ix: NonNegative = 0.01,
+        k_pphi: NonNegative = 5.4,
+        k_dphi: NonNegative = 1.26,
+        k_ppsi: NonNegative = 0.79,
+        k_dpsi: NonNegative = 0.79,
+        max_tilt: Positive = 0.2,
     ) -> None:
         super().__init__(A, B, dt)
         self.k_px, self.k_dx, self.k_ix = k_px, k_dx, k_ix

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 import scipy.signal
-from mip_mj.controllers.base import Controller, register
+from mip_mj.controllers.base import Controller, Fraction, NonNegative, Positive, Weights, register
 from mip_mj.controllers.h2 import H2StateFeedback
 
 #: Default closed-loop poles (1/s) of the pole-placement gain for SMC alone: deliberately
@@ -46,12 +46,12 @@ class UnitVectorSMC(Controller):
         B: np.ndarray,
         dt: float,
         K: np.ndarray,
-        alpha: float = 0.0,
-        beta: float = 0.0,
-        epsilon: float = 0.75,
-        k: float = 0.05,
-        boundary_layer: float = 0.001,
-        Q_lyap: float | Sequence[float] = 1.0,
+        alpha: NonNegative = 0.0,
+        beta: Fraction = 0.0,
+        epsilon: NonNegative = 0.75,
+        k: Positive = 0.05,
+        boundary_layer: NonNegative = 0.001,
+        Q_lyap: Weights = 1.0,
     ) -> None:
         super().__init__(A, B, dt)
         if alpha < 0 or epsilon < 0 or k <= 0 or not 0 <= beta < 1 or boundary_layer < 0:
@@ -142,8 +142,8 @@ class H2SlidingMode(UnitVectorSMC):
         A: np.ndarray,
         B: np.ndarray,
         dt: float,
-        Q: float | Sequence[float] | None = None,
-        R: float | Sequence[float] | None = None,
+        Q: Weights | None = None,
+        R: Weights | None = None,
         **smc,
     ) -> None:
         h2 = H2StateFeedback(A, B, dt, Q=Q, R=R)

@@ -29,7 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 import scipy.signal
-from mip_mj.controllers.base import Controller, register
+from mip_mj.controllers.base import Controller, NonNegative, Positive, Weights, register
 from mip_mj.controllers.h2 import PAPER_Q
 
 #: IBSMC sliding-motion poles (1/s) on the 8-state augmented model (8 − 2 = 6 poles).
@@ -154,8 +154,8 @@ def augment(A: np.ndarray, B: np.ndarray, integrate: Sequence[int]) -> tuple[np.
 class OptimalSMC(SurfaceSMC):
     """Sliding mode with an LQR-designed surface (weights Q on [x, ẋ, ψ, ψ̇, φ, φ̇])."""
 
-    def __init__(self, A: np.ndarray, B: np.ndarray, dt: float, Q: Sequence[float] = PAPER_Q,
-                 k: float = 5.0, eta: float = 0.05, boundary_layer: float = 0.05) -> None:
+    def __init__(self, A: np.ndarray, B: np.ndarray, dt: float, Q: Weights = PAPER_Q,
+                 k: Positive = 5.0, eta: NonNegative = 0.05, boundary_layer: NonNegative = 0.05) -> None:
         Qm = np.diag(np.asarray(Q, dtype=float)) if np.ndim(Q) == 1 else np.asarray(Q, dtype=float)
         S = lqr_surface(np.asarray(A, float), np.asarray(B, float), Qm)
         super().__init__(A, B, dt, S, k, eta, boundary_layer)
@@ -167,7 +167,7 @@ class IntegralBacksteppingSMC(SurfaceSMC):
     sliding motion placed at ``poles``, reaching law k s + η s/(‖s‖ + δ)."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, dt: float, poles: Sequence[float] = IBSMC_POLES,
-                 k: float = 5.0, eta: float = 0.05, boundary_layer: float = 0.05) -> None:
+                 k: Positive = 5.0, eta: NonNegative = 0.05, boundary_layer: NonNegative = 0.05) -> None:
         Aa, Ba = augment(np.asarray(A, float), np.asarray(B, float), (0, 2))
         S = placed_surface(Aa, Ba, poles)
         super().__init__(A, B, dt, S, k, eta, boundary_layer, integrate=(0, 2))

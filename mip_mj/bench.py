@@ -26,7 +26,7 @@ import numpy as np
 from mip_mj import controllers
 from mip_mj.episode import make_controller, simulate
 from mip_mj.linear import simulate_linear, state_space
-from mip_mj.logs.episode import run_logged
+from mip_mj.logged_episode import run_logged
 from mip_mj.plant import MODEL_PATH, compile_model, model_spec
 from mip_mj.scenario import load
 from mip_mj.sweep import episode_seeds, run_episode

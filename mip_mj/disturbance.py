@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from mip_mj.scenario import Disturbance
+from mip_mj.trajectory import BODY_FORCE, BODY_TORQUE, DISTURBANCE_NAMES, WHEEL_TORQUE
 
 
 class Disturbances:
@@ -42,7 +43,7 @@ class Disturbances:
                 off, amp = n_steps + 1, d.magnitude
             self.windows.append((on, off, amp))
         self._edges = np.array(sorted({e for w in self.windows for e in w[:2]}), dtype=np.int64)
-        self.value = np.zeros(8)  # DISTURBANCE_NAMES, last applied
+        self.value = np.zeros(len(DISTURBANCE_NAMES))  # last applied
 
     def __bool__(self) -> bool:
         return bool(self.items)
@@ -78,21 +79,19 @@ class Disturbances:
                 continue
             a = amp * self.rng.standard_normal() if d.shape == "noise" else amp
             if d.target == "wheel_torque":
-                v[0] += d.split[0] * a
-                v[1] += d.split[1] * a
+                v[WHEEL_TORQUE] += a * np.asarray(d.split)
             elif d.target == "body_torque":
-                v[2:5] += a * self._axis(data, d.axis)
+                v[BODY_TORQUE] += a * self._axis(data, d.axis)
             else:
                 direction = np.asarray(d.direction) / math.hypot(*d.direction)
                 force = a * direction
                 xmat = data.xmat[self.body].reshape(3, 3)
                 point = data.xpos[self.body] + xmat @ np.asarray(d.point)
-                v[5:8] += force
-                v[2:5] += np.cross(point - data.xipos[self.body], force)  # moment about the COM
-        data.qfrc_applied[self.dof[0]] = v[0]
-        data.qfrc_applied[self.dof[1]] = v[1]
-        data.xfrc_applied[self.body, 3:6] = v[2:5]
-        data.xfrc_applied[self.body, 0:3] = v[5:8]
+                v[BODY_FORCE] += force
+                v[BODY_TORQUE] += np.cross(point - data.xipos[self.body], force)  # moment about the COM
+        data.qfrc_applied[list(self.dof)] = v[WHEEL_TORQUE]
+        data.xfrc_applied[self.body, 3:6] = v[BODY_TORQUE]  # MuJoCo: force 0:3, torque 3:6
+        data.xfrc_applied[self.body, 0:3] = v[BODY_FORCE]
         return v
 
     def _axis(self, data: mujoco.MjData, axis: str) -> np.ndarray:

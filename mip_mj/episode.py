@@ -18,9 +18,9 @@ from mip_mj import controllers
 from mip_mj.disturbance import Disturbances
 from mip_mj.linear import state_space
 from mip_mj.params import MipParams
-from mip_mj.plant import MODEL_PATH, STATE_NAMES, StateMap, model_spec
+from mip_mj.plant import MODEL_PATH, StateMap, model_spec
 from mip_mj.scenario import Scenario
-from mip_mj.trajectory import Trajectory
+from mip_mj.trajectory import STATE_NAMES, Trajectory
 
 
 @dataclass(frozen=True)
@@ -72,9 +72,11 @@ ChunkSink = Callable[[Trajectory, int, int], None]
 
 def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
              sink: ChunkSink | None = None, chunk_seconds: float = 1.0,
-             on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None) -> Trajectory:
+             on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None,
+             controller: controllers.Controller | None = None) -> Trajectory:
     """Run one episode. ``params`` defaults to :func:`episode_params`; ``seed`` to the
-    scenario's. Falls and divergence end the episode early with ``status``/``reason``.
+    scenario's; ``controller`` to :func:`make_controller` (pass one already built to build it
+    only once). Falls and divergence end the episode early with ``status``/``reason``.
 
     ``on_model(model, traj)`` is called once the model is compiled (a logger opens its file);
     ``sink`` receives each ``chunk_seconds`` of finished samples while the episode runs."""
@@ -89,7 +91,7 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     model = spec.compile()
     data = mujoco.MjData(model)
     smap = StateMap(model)
-    ctrl = make_controller(scenario)
+    ctrl = make_controller(scenario) if controller is None else controller
     ctrl.reset()
 
     ratio = round(sim.control_period / sim.timestep)
@@ -99,12 +101,12 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     limit = scenario.actuator.torque_limit
     fall = scenario.success.fall_angle
 
-    traj = Trajectory.allocate(n_ctrl + 1, model.nq, ctrl.signal_names)
-    traj.meta.update(seed=seed, params=params.as_dict(), controller=ctrl.name)
+    traj = Trajectory.allocate(n_ctrl + 1, model.nq, ctrl.signal_names, seed=seed, params=params,
+                               controller=scenario.controller.name, model=model)
     initial = np.array([getattr(scenario.initial, k) for k in STATE_NAMES])
     smap.write(data, initial)
     if on_model is not None:
-        traj.meta["mjcf"] = spec.to_xml()  # the compiled model, for loggers (sweeps skip it)
+        traj.mjcf = spec.to_xml()  # the compiled model, for loggers (sweeps skip it)
         on_model(model, traj)
     every = max(1, round(chunk_seconds / sim.control_period))
     written = 0
@@ -167,6 +169,4 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
         traj.measured[: traj.n] = traj.state[: traj.n]  # the controller saw the true state
     if sink is not None and traj.n > written:
         sink(traj, written, traj.n)
-    out = traj.truncated()
-    out.meta["model"] = model
-    return out
+    return traj.truncated()

@@ -18,12 +18,15 @@ import numpy as np
 
 from mip_mj.params import NOMINAL, MipParams
 from mip_mj.shipped import model_path
+from mip_mj.trajectory import STATE_NAMES  # noqa: F401  (re-exported: the order of X ... PHIDOT)
 
 MODEL_PATH = model_path()  # models/mip.xml, shipped inside the package
 
+#: The wheel bodies and hinge joints of models/mip.xml: T1 drives the right one (eq. 13's order).
+WHEELS = ("right_wheel", "left_wheel")
+
 #: Indices into the paper's state vector (eq. 13).
 X, XDOT, PSI, PSIDOT, PHI, PHIDOT = range(6)
-STATE_NAMES = ("x", "x_dot", "psi", "psi_dot", "phi", "phi_dot")
 
 
 def model_spec(params: MipParams = NOMINAL, path: str | Path = MODEL_PATH) -> mujoco.MjSpec:

@@ -22,7 +22,7 @@ from mip_mj.episode import make_controller, reference_table, simulate
 from mip_mj.fidelity import growth_rate, pulse_response
 from mip_mj.linear import PAPER_UNSTABLE_POLE, coefficients, open_loop_poles, simulate_linear, state_space
 from mip_mj.outcome import PAPER_TABLE2, evaluate
-from mip_mj.params import NOMINAL, MipParams
+from mip_mj.params import NOMINAL
 from mip_mj.plant import STATE_NAMES
 from mip_mj.scenario import Scenario, load
 from mip_mj.summary import fmt
@@ -240,7 +240,7 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
            f"and final position error ≤ {max(err):.4f} m. "
            "(For the statistics, see `python -m mip_mj.sweep scenarios/robustness.yaml`.)", ""]
     for label, tr in fell:
-        pv = MipParams(**tr.meta["params"])  # the parameter set that run used
+        pv = tr.params  # the parameter set that run used
         pc = coefficients(pv)
         Av, Bv = state_space(pv)
         fast = np.sort(np.linalg.eigvals(Av - Bv @ h2.K).real)[0]

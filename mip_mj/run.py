@@ -9,8 +9,9 @@ import sys
 from pathlib import Path
 
 from mip_mj import scenario as scenario_mod
+from mip_mj.controllers import Controller
 from mip_mj.episode import make_controller, simulate
-from mip_mj.logs.episode import run_logged
+from mip_mj.logged_episode import run_logged
 from mip_mj.outcome import evaluate
 from mip_mj.scenario import Scenario, ScenarioError
 from mip_mj.summary import as_json, side_by_side, text
@@ -36,17 +37,22 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     return args
 
 
-def prepare(args: argparse.Namespace) -> Scenario:
-    """Load, override and check the scenario, the seed and the controller before any run."""
+def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller]:
+    """Load, override and check the scenario and the seed, and design its controller,
+    before any run (a design that cannot be made is bad input)."""
     overrides = list(args.set) + (["logging.npz=true"] if args.npz else [])
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
     sc = scenario_mod.load(args.scenario, overrides)
+    return sc, design(sc)
+
+
+def design(sc: Scenario) -> Controller:
+    """The scenario's controller, or ScenarioError when its design fails."""
     try:
-        make_controller(sc)
+        return make_controller(sc)
     except ValueError as e:
         raise ScenarioError(f"{sc.source}: controller: {e}") from None
-    return sc
 
 
 def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
@@ -54,10 +60,10 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
     for name in names:
         try:
             variant = sc.model_copy(update={"controller": scenario_mod.ControllerSpec(name=name)})
-            make_controller(variant)
+            ctrl = make_controller(variant)
         except ValueError as e:
             raise ScenarioError(f"--compare: {e}") from None
-        traj = simulate(variant)
+        traj = simulate(variant, controller=ctrl)
         records.append(as_json(variant, traj, evaluate(variant, traj), []))
     if as_json_out:
         print(json.dumps(records, indent=2))
@@ -73,7 +79,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> i
         print(scenario_mod.describe_shipped())
         return 0
     try:
-        sc = prepare(args)
+        sc, ctrl = prepare(args)
         if args.compare:
             return compare(sc, [n.strip() for n in args.compare.split(",") if n.strip()], args.json)
     except ScenarioError as e:
@@ -82,7 +88,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> i
     out_dir = Path(args.out or sc.logging.out)
     try:
         traj, outcome, record = run_logged(sc, out_dir, sc.logging.mcap and not args.no_mcap,
-                                           sc.logging.rerun and not args.no_rerun)
+                                           sc.logging.rerun and not args.no_rerun, controller=ctrl)
     except OSError as e:
         print(f"error: cannot write logs in {out_dir}: {e}", file=sys.stderr)
         return 2

@@ -16,9 +16,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from mip_mj import shipped
 from mip_mj.params import TABLE1, MipParams
+from mip_mj.trajectory import STATE_NAMES
 
 PARAM_NAMES = (*TABLE1, "g", "I_y")
-STATE_KEYS = ("x", "x_dot", "psi", "psi_dot", "phi", "phi_dot")
 MAX_YAML_BYTES = 1_000_000
 MAX_YAML_NODES = 20_000  # bounds alias expansion ("billion laughs")
 
@@ -136,7 +136,7 @@ class Actuator(_Strict):
 class SensorNoise(_Strict):
     """White Gaussian noise on the measured paper state (std per component, SI)."""
 
-    std: dict[Literal[STATE_KEYS], NonNegFloat] = {}  # type: ignore[valid-type]
+    std: dict[Literal[STATE_NAMES], NonNegFloat] = {}  # type: ignore[valid-type]
 
 
 class Success(_Strict):
@@ -333,4 +333,19 @@ def validate(doc: dict[str, Any], source: str = "<scenario>") -> Scenario:
         sc = Scenario.model_validate({**doc, "source": None})
     except ValidationError as e:
         raise ScenarioError(_format(source, e)) from None
-    return sc.model_copy(update={"source": source})
+    return sc.model_copy(update={"source": source, "controller": _checked_controller(sc.controller, source)})
+
+
+def _checked_controller(spec: ControllerSpec, source: str) -> ControllerSpec:
+    """The controller's name resolved and its parameters validated against its declaration."""
+    from mip_mj import controllers  # the registry (controllers never import this module)
+
+    try:
+        controllers.lookup(spec.name)
+    except ValueError as e:
+        raise ScenarioError(f"{source}: controller.name: {e}") from None
+    try:
+        params = controllers.check_params(spec.name, spec.params)
+    except ValueError as e:
+        raise ScenarioError("\n".join(f"{source}: controller.{line}" for line in str(e).splitlines())) from None
+    return spec.model_copy(update={"params": params})

@@ -33,7 +33,7 @@ from scipy.stats import qmc
 
 from mip_mj import scenario as scenario_mod
 from mip_mj.episode import episode_params, simulate
-from mip_mj.logs.episode import run_logged
+from mip_mj.logged_episode import run_logged
 from mip_mj.metrics import response_metrics
 from mip_mj.outcome import evaluate
 from mip_mj.output import write_atomic

@@ -1,25 +1,45 @@
-"""One episode's record: plain numpy arrays sampled at every control step.
+"""One episode's record: plain numpy arrays sampled at every control step, and the names
+of their columns (defined here once; the loop, the metrics, the MCAP and Rerun writers, the
+replay and the disturbances all use these).
 
-Metrics and both loggers read this object. Units SI; the state is the paper's
-``[x, ẋ, ψ, ψ̇, φ, φ̇]``; torques in N·m; ``disturbance`` columns are
-``DISTURBANCE_NAMES`` (wheel torques, then the body torque and force in the world frame).
+Units SI; the state is the paper's ``[x, ẋ, ψ, ψ̇, φ, φ̇]`` (eq. 13); torques in N·m
+(T1 the right wheel); ``disturbance`` columns are :data:`DISTURBANCE_NAMES` (the matched
+wheel torques, then the body torque and force, world frame).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mip_mj.plant import STATE_NAMES
+from mip_mj.params import NOMINAL, MipParams
 
+if TYPE_CHECKING:
+    import mujoco
+
+#: The paper's state vector (eq. 13), in order: m, m/s, rad, rad/s, rad, rad/s.
+STATE_NAMES = ("x", "x_dot", "psi", "psi_dot", "phi", "phi_dot")
+#: Wheel torques after saturation (what acted), and as the controller commanded them, N·m.
+TORQUE_NAMES = ("T1", "T2")
+COMMAND_NAMES = ("T1_cmd", "T2_cmd")
+#: What the disturbances apply: matched wheel torques (N·m), body torque (N·m) and force (N), world frame.
 DISTURBANCE_NAMES = ("wheel_T1", "wheel_T2", "torque_x", "torque_y", "torque_z", "force_x", "force_y", "force_z")
+WHEEL_TORQUE, BODY_TORQUE, BODY_FORCE = slice(0, 2), slice(2, 5), slice(5, 8)  # groups of DISTURBANCE_NAMES
+
+
+def control_names(signal_names: tuple[str, ...]) -> tuple[str, ...]:
+    """The columns of a logged control message: applied, commanded, then the controller's signals."""
+    return (*TORQUE_NAMES, *COMMAND_NAMES, *signal_names)
 
 
 @dataclass
 class Trajectory:
+    """Sampled at every control step k (time ``t[k]``); ``n`` samples are valid."""
+
     t: np.ndarray  # (N,) s, simulation time
-    state: np.ndarray  # (N, 6) true paper state
+    state: np.ndarray  # (N, 6) true paper state, STATE_NAMES
     measured: np.ndarray  # (N, 6) what the controller saw (state + sensor noise)
     reference: np.ndarray  # (N, 6) reference state
     u_cmd: np.ndarray  # (N, 2) controller output [T1, T2], N·m
@@ -28,26 +48,29 @@ class Trajectory:
     signals: np.ndarray  # (N, k) controller internals, signal_names
     qpos: np.ndarray  # (N, nq) MuJoCo generalized positions (for 3D poses)
     signal_names: tuple[str, ...]
-    status: str = "ok"  # "ok" | "fallen" | "diverged"
+    status: str = "ok"  # "ok" | "fallen" | "diverged" (| "truncated" for a recovered log)
     reason: str = ""
     n: int = 0  # number of valid samples
-    meta: dict = field(default_factory=dict)
+    seed: int = 0  # the episode seed every random draw came from
+    params: MipParams = NOMINAL  # the robot's parameter set (what it ran on)
+    controller: str = ""  # the controller's registry name
+    model: mujoco.MjModel | None = field(default=None, repr=False)  # the compiled robot
+    mjcf: str | None = field(default=None, repr=False)  # its XML, when a logger asked for it
 
     @classmethod
-    def allocate(cls, n: int, nq: int, signal_names: tuple[str, ...]) -> Trajectory:
+    def allocate(cls, n: int, nq: int, signal_names: tuple[str, ...], **fields) -> Trajectory:
         z = np.zeros
         return cls(
             t=z(n), state=z((n, 6)), measured=z((n, 6)), reference=z((n, 6)), u_cmd=z((n, 2)),
             u=z((n, 2)), disturbance=z((n, len(DISTURBANCE_NAMES))), signals=z((n, len(signal_names))),
-            qpos=z((n, nq)), signal_names=tuple(signal_names),
+            qpos=z((n, nq)), signal_names=tuple(signal_names), **fields,
         )
 
     def truncated(self) -> Trajectory:
         """The valid part (``n`` samples) as a new Trajectory sharing no buffers."""
         n = self.n
         arrays = {k: getattr(self, k)[:n].copy() for k in ARRAY_FIELDS}
-        return Trajectory(**arrays, signal_names=self.signal_names, status=self.status,
-                          reason=self.reason, n=n, meta=dict(self.meta))
+        return Trajectory(**arrays, **{k: getattr(self, k) for k in RECORD_FIELDS})
 
     def column(self, name: str) -> np.ndarray:
         """A state column by its paper name (``"phi"``, ``"x_dot"``, ...)."""
@@ -59,3 +82,4 @@ class Trajectory:
 
 
 ARRAY_FIELDS = ("t", "state", "measured", "reference", "u_cmd", "u", "disturbance", "signals", "qpos")
+RECORD_FIELDS = ("signal_names", "status", "reason", "n", "seed", "params", "controller", "model", "mjcf")

@@ -1,6 +1,9 @@
+import contextlib
+
 import numpy as np
 import pytest
 
+from mip_mj import controllers
 from mip_mj.params import NOMINAL
 
 #: A few ±25 % draws used across the physics tests.
@@ -15,3 +18,15 @@ def params(request):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@contextlib.contextmanager
+def registered(classes):
+    """Register test controllers (name → class) for the duration of the block only."""
+    for name, cls in classes.items():
+        controllers.register(name)(cls)
+    try:
+        yield
+    finally:
+        for name in classes:
+            controllers.unregister(name)

@@ -1,9 +1,12 @@
 """Controllers against theory, on the linear model and on the MuJoCo robot."""
 
+import json
+
 import control
 import numpy as np
 import pytest
 import scipy.linalg
+from conftest import registered
 from mip_mj.controllers.h2 import PAPER_K, PAPER_Q, PAPER_R, H2StateFeedback, h2_gain
 from mip_mj.controllers.smc import UnitVectorSMC
 
@@ -27,12 +30,13 @@ def same_poles(a, b, rtol=1e-5):
 def test_registry_lists_builtins_and_takes_user_controllers():
     assert {"h2", "h2smc", "smc", "pid", "ibsmc", "optimal_smc"} <= set(controllers.available())
 
-    @controllers.register("test_zero")
     class Zero(controllers.Controller):
         def __call__(self, t, x, r):
             return np.zeros(2)
 
-    assert isinstance(controllers.make("test_zero", A, B, DT), Zero)
+    with registered({"test_zero": Zero}):
+        assert isinstance(controllers.make("test_zero", A, B, DT), Zero)
+    assert "test_zero" not in controllers.available()
     assert isinstance(controllers.make("mip_mj.controllers.h2:H2StateFeedback", A, B, DT), H2StateFeedback)
     with pytest.raises(ValueError, match="unknown controller"):
         controllers.make("nope", A, B, DT)
@@ -207,3 +211,61 @@ def test_h2smc_rejects_a_covered_matched_pulse_better_than_h2_alone():
         assert abs(tr.state[-1, 0]) < 0.05  # recovers its position after the pulse
     dev = {n: np.abs(tr.state[:, 0]).max() for n, tr in runs.items()}
     assert dev["h2smc"] < 0.8 * dev["h2"]
+
+
+PLUGIN_PYPROJECT = """
+[build-system]
+requires = ["setuptools>=61"]
+build-backend = "setuptools.build_meta"
+
+[project]
+name = "mip-mj-test-plugin"
+version = "0.0.1"
+
+[project.entry-points."mip_mj.controllers"]
+test_plugin_zero = "mip_plugin_zero:ZeroTorque"
+"""
+
+PLUGIN_MODULE = '''
+import numpy as np
+from mip_mj.controllers import Controller
+
+
+class ZeroTorque(Controller):
+    """Applies no torque: an installed package's controller."""
+
+    def __init__(self, A, B, dt, bias: float = 0.0):
+        super().__init__(A, B, dt)
+        self.bias = bias
+
+    def __call__(self, t, x, r):
+        return np.full(2, self.bias)
+'''
+
+
+def test_an_installed_package_offers_controllers_by_entry_point(tmp_path, monkeypatch, capsys):
+    """A package built and installed (pip --target) with a ``mip_mj.controllers`` entry point:
+    its controller is named in a scenario like a built-in one, parameters validated."""
+    import subprocess
+    import sys
+
+    from mip_mj import run
+
+    src, site = tmp_path / "plugin", tmp_path / "site"
+    src.mkdir()
+    (src / "pyproject.toml").write_text(PLUGIN_PYPROJECT)
+    (src / "mip_plugin_zero.py").write_text(PLUGIN_MODULE)
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                    "--target", str(site), str(src)], check=True, capture_output=True)
+    monkeypatch.syspath_prepend(str(site))
+    assert "test_plugin_zero" in controllers.available()
+    scenario = tmp_path / "plugin.yaml"
+    scenario.write_text("controller: {name: test_plugin_zero, params: {bias: 0.0}}\nsim: {duration: 0.3}\n")
+    rc = run.main([str(scenario), "--json", "--no-mcap", "--no-rerun", "--out", str(tmp_path / "out")])
+    record = json.loads(capsys.readouterr().out)
+    assert record["controller"] == "test_plugin_zero" and record["duration"] == pytest.approx(0.3)
+    assert rc in (0, 1)  # zero torque: whatever the verdict, the plug-in ran
+    assert record["metrics"]["peak_torque"] == 0.0
+    scenario.write_text("controller: {name: test_plugin_zero, params: {bias: nope}}\n")
+    assert run.main([str(scenario), "--out", str(tmp_path / "out2")]) == 2
+    assert "controller.params.bias" in capsys.readouterr().err

@@ -5,6 +5,7 @@ import json
 import mujoco
 import numpy as np
 import pytest
+from conftest import registered
 
 from mip_mj import controllers, run
 from mip_mj.disturbance import Disturbances
@@ -15,16 +16,20 @@ from mip_mj.plant import compile_model
 from mip_mj.scenario import validate
 
 
-@controllers.register("test_nan")
 class NanController(controllers.Controller):
     def __call__(self, t, x, r):
         return np.full(2, np.nan) if t >= 0.5 else np.zeros(2)
 
 
-@controllers.register("test_zero_torque")
 class ZeroController(controllers.Controller):
     def __call__(self, t, x, r):
         return np.zeros(2)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _test_controllers():
+    with registered({"test_nan": NanController, "test_zero_torque": ZeroController, "test_huge": HugeController}):
+        yield
 
 
 def test_pulse_acts_exactly_from_start_for_its_duration():
@@ -69,9 +74,9 @@ def test_saturation_clips_the_applied_torque():
     sat = np.abs(tr.u_cmd[:-1]) > 0.4
     assert np.allclose(np.abs(tr.u[:-1][sat]), 0.4)
     # and the model's motors are limited to the same range (a larger limit is not capped by the XML's)
-    assert np.allclose(tr.meta["model"].actuator_ctrlrange, [[-0.4, 0.4], [-0.4, 0.4]])
+    assert np.allclose(tr.model.actuator_ctrlrange, [[-0.4, 0.4], [-0.4, 0.4]])
     wide = simulate(validate({"sim": {"duration": 0.01}, "actuator": {"torque_limit": 4.0}}))
-    assert np.allclose(wide.meta["model"].actuator_ctrlrange, [[-4.0, 4.0], [-4.0, 4.0]])
+    assert np.allclose(wide.model.actuator_ctrlrange, [[-4.0, 4.0], [-4.0, 4.0]])
 
 
 def test_control_rate_holds_the_torque_between_updates():
@@ -103,7 +108,6 @@ def test_fall_ends_the_episode_with_a_reason_and_a_valid_log(tmp_path, capsys):
     assert log.topics["/mip/state"]["t"][-1] == pytest.approx(rec["duration"])
 
 
-@controllers.register("test_huge")
 class HugeController(controllers.Controller):
     def __call__(self, t, x, r):
         return np.full(2, 1e9) if t >= 0.3 else np.zeros(2)
@@ -131,5 +135,5 @@ def test_same_seed_same_episode_with_noise_and_randomization():
            "disturbances": [{"target": "wheel_torque", "shape": "noise", "magnitude": 0.05, "start": 0.2}]}
     a, b = simulate(validate(doc), seed=3), simulate(validate(doc), seed=3)
     c = simulate(validate(doc), seed=4)
-    assert np.array_equal(a.state, b.state) and a.meta["params"] == b.meta["params"]
-    assert not np.array_equal(a.state, c.state) and a.meta["params"] != c.meta["params"]
+    assert np.array_equal(a.state, b.state) and a.params == b.params
+    assert not np.array_equal(a.state, c.state) and a.params != c.params

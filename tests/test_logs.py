@@ -79,7 +79,7 @@ def test_rerun_verifies_the_rrd(logged):
 
 def test_replay_of_the_mcap_rebuilds_the_same_series(logged, tmp_path):
     _rc, files, traj = logged
-    rebuilt, _model = replay.trajectory_from_mcap(mcap_log.read(files[".mcap"]))
+    rebuilt = mcap_log.trajectory(mcap_log.read(files[".mcap"]))
     for name in ("t", "state", "u", "u_cmd", "reference", "disturbance", "signals"):
         assert np.array_equal(getattr(rebuilt, name), getattr(traj, name)), name
     assert rebuilt.signal_names == traj.signal_names
@@ -140,7 +140,7 @@ def test_killed_run_loses_at_most_one_second(tmp_path):
     ref = simulate(load(ROOT / "scenarios" / "disturbance.yaml", ["sim.duration=60"]))
     n = len(t)
     assert np.array_equal(np.column_stack([log.topics["/mip/state"][k] for k in STATE_NAMES]), ref.state[:n])
-    rebuilt, _ = replay.trajectory_from_mcap(log)
+    rebuilt = mcap_log.trajectory(log)
     assert rebuilt.status == "truncated" and rebuilt.n == n
     out = tmp_path / "recovered.rrd"
     assert replay.main([str(parts[0]), "--save", str(out)]) == 0  # the replay command recovers it too

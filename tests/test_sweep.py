@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import registered
 
 from mip_mj import controllers, run, sweep
 from mip_mj.params import TABLE1
@@ -92,7 +93,6 @@ def test_resume_continues_and_refuses_a_foreign_folder(serial, tmp_path):
     assert sweep.main([SCENARIO, "-n", "5", "--out", str(out), "--resume", *SHORT]) == 2  # a different sweep
 
 
-@controllers.register("test_raises")
 class Raises(controllers.Controller):
     def __call__(self, t, x, r):
         if t > 0.1:
@@ -101,6 +101,11 @@ class Raises(controllers.Controller):
 
 
 def test_an_episode_that_raises_is_a_recorded_failure(tmp_path):
+    with registered({"test_raises": Raises}):
+        _episode_that_raises(tmp_path)
+
+
+def _episode_that_raises(tmp_path):
     out = tmp_path / "e"
     rc = sweep.main([SCENARIO, "-n", "2", "--workers", "1", "--out", str(out), *SHORT,
                      "--set", "controller.name=test_raises", "--set", "controller.params={}"])

@@ -43,10 +43,9 @@ from foxglove.messages import FrameTransform, Quaternion, Timestamp, Vector3
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from mip_mj.plant import STATE_NAMES
-from mip_mj.trajectory import DISTURBANCE_NAMES, Trajectory
-
-WHEELS = ("right_wheel", "left_wheel")
+from mip_mj.params import NOMINAL, MipParams
+from mip_mj.plant import WHEELS
+from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES, Trajectory, control_names
 
 
 def _schema(title: str, names: tuple[str, ...]) -> bytes:
@@ -54,10 +53,6 @@ def _schema(title: str, names: tuple[str, ...]) -> bytes:
     props.update({n: {"type": "number"} for n in names})
     return json.dumps({"title": title, "type": "object", "properties": props,
                        "required": ["t", *names], "additionalProperties": False}).encode()
-
-
-def control_names(signal_names: tuple[str, ...]) -> tuple[str, ...]:
-    return ("T1", "T2", "T1_cmd", "T2_cmd", *signal_names)
 
 
 def _wheel_geometry(model: mujoco.MjModel) -> tuple[dict[str, np.ndarray], dict[str, int]]:
@@ -108,7 +103,7 @@ class McapSink:
         for name, record in self.meta.items():
             self.writer.write_metadata(name, {"json": json.dumps(record)})
         self.writer.attach(log_time=0, create_time=time.time_ns(), name="model.xml",
-                           media_type="application/xml", data=traj.meta["mjcf"].encode())
+                           media_type="application/xml", data=(traj.mjcf or "").encode())
 
     def __call__(self, traj: Trajectory, i0: int, i1: int) -> None:
         """Log samples ``i0:i1`` of ``traj`` and flush them to disk."""
@@ -256,3 +251,53 @@ def _decode_frame(data: bytes) -> tuple[str, float, tuple, tuple]:
     t = m.timestamp.seconds + m.timestamp.nanos * 1e-9
     tr, q = m.translation, m.rotation
     return m.child_frame_id, t, (tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w)
+
+
+# --- the episode back from its log ---------------------------------------------------
+def trajectory(log: McapLog) -> Trajectory:
+    """Rebuild the episode's Trajectory (with its compiled model) from an MCAP log."""
+    if "model.xml" not in log.attachments or "/mip/state" not in log.topics:
+        raise ValueError("not a mip-mj episode log (no model.xml attachment or /mip/state topic)")
+    model = mujoco.MjModel.from_xml_string(log.attachments["model.xml"].decode())
+    st, ctl = log.topics["/mip/state"], log.topics.get("/mip/control", {})
+    n = min(len(st["t"]), len(ctl.get("t", st["t"])))
+    names = tuple(k for k in ctl if k not in ("t", *TORQUE_NAMES, *COMMAND_NAMES))
+    meta = log.metadata
+    traj = Trajectory.allocate(n, model.nq, names, model=model, seed=meta.get("run", {}).get("seed", 0),
+                               params=MipParams(**meta["params"]) if "params" in meta else NOMINAL,
+                               controller=meta.get("scenario", {}).get("controller", {}).get("name", ""))
+    traj.n = n
+    traj.t[:] = st["t"][:n]
+    traj.state[:] = np.column_stack([st[k][:n] for k in STATE_NAMES])
+    traj.measured[:] = traj.state
+    if ctl:
+        traj.u[:] = np.column_stack([ctl[k][:n] for k in TORQUE_NAMES])
+        traj.u_cmd[:] = np.column_stack([ctl[k][:n] for k in COMMAND_NAMES])
+        for j, k in enumerate(names):
+            traj.signals[:, j] = ctl[k][:n]
+    if "/mip/reference" in log.topics:
+        ref = log.topics["/mip/reference"]
+        traj.reference[:] = np.column_stack([ref[k][:n] for k in STATE_NAMES])
+    if "/mip/disturbance" in log.topics:
+        d = log.topics["/mip/disturbance"]
+        traj.disturbance[:] = np.column_stack([d[k][:n] for k in DISTURBANCE_NAMES])
+    # Poses are logged every few samples: hold each until the next (sample-and-hold).
+    ch = log.tf["chassis"]
+    hold = np.clip(np.searchsorted(ch["t"], traj.t + 1e-9, side="right") - 1, 0, None)
+    traj.qpos[:, 0:3] = ch["translation"][hold]
+    traj.qpos[:, 3:7] = ch["quaternion"][hold][:, [3, 0, 1, 2]]
+    for w in WHEELS:
+        q = log.tf[w]["quaternion"][hold]
+        traj.qpos[:, int(model.jnt_qposadr[model.joint(w).id])] = 2 * np.arctan2(q[:, 1], q[:, 3])
+    result = log.metadata.get("result", {})
+    traj.status = result.get("status", "ok" if log.complete else "truncated")
+    traj.reason = result.get("reason", "" if log.complete else "log truncated (writer killed)")
+    return traj
+
+
+def pose_every(log: McapLog, traj: Trajectory) -> int:
+    """How many samples apart the log's poses are."""
+    tf_t = log.tf["chassis"]["t"]
+    if len(tf_t) < 2 or traj.n < 2:
+        return 1
+    return max(1, round((tf_t[1] - tf_t[0]) / (traj.t[1] - traj.t[0])))

@@ -3,7 +3,7 @@
 Arrays (named as :class:`mip_mj.trajectory.Trajectory`'s fields): ``t`` (N,) s;
 ``state``, ``measured``, ``reference`` (N, 6) in the paper's order x, ẋ, ψ, ψ̇, φ, φ̇;
 ``u_cmd``, ``u`` (N, 2) N·m; ``disturbance`` (N, 8); ``signals`` (N, k) with names in
-``signal_names``; ``qpos`` (N, nq). ``meta`` is a JSON string (seed, params, status).
+``signal_names``; ``qpos`` (N, nq). ``meta`` is a JSON string (scenario, params, run: seed and versions, status).
 Load with ``np.load(path)``.
 """
 
@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mip_mj.params import MipParams
 from mip_mj.trajectory import ARRAY_FIELDS, DISTURBANCE_NAMES, Trajectory
 
 
@@ -32,5 +33,6 @@ def read(path: Path) -> tuple[Trajectory, dict]:
         arrays = {k: z[k] for k in ARRAY_FIELDS}
         names = tuple(str(s) for s in z["signal_names"])
     traj = Trajectory(**arrays, signal_names=names, status=meta.get("status", "ok"),
-                      reason=meta.get("reason", ""), n=len(arrays["t"]), meta=meta)
+                      reason=meta.get("reason", ""), n=len(arrays["t"]), seed=meta["run"]["seed"],
+                      params=MipParams(**meta["params"]), controller=meta["scenario"]["controller"]["name"])
     return traj, meta

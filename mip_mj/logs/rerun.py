@@ -16,10 +16,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from mip_mj.plant import STATE_NAMES
-from mip_mj.trajectory import DISTURBANCE_NAMES, Trajectory
+from mip_mj.plant import WHEELS
+from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES, Trajectory
 
-WHEELS = ("right_wheel", "left_wheel")
 COLLISION_GROUP = 3  # collision-only geoms (the narrow tyres) are not drawn
 
 
@@ -114,7 +113,7 @@ def log_recording(rec: rr.RecordingStream, traj: Trajectory, model: mujoco.MjMod
     _series(rec, "/state/velocity", ["x_dot", "psi_dot"], times, s[:, [1, 3]])
     _series(rec, "/state/pitch", ["phi", "phi_dot"], times, s[:, [4, 5]])
     _series(rec, "/reference", [f"{k}_ref" for k in STATE_NAMES], times, traj.reference[:n])
-    _series(rec, "/control/torque", ["T1", "T2", "T1_cmd", "T2_cmd"], times,
+    _series(rec, "/control/torque", [*TORQUE_NAMES, *COMMAND_NAMES], times,
             np.column_stack([traj.u[:n], traj.u_cmd[:n]]))
     _series(rec, "/control/sliding", list(traj.signal_names), times, traj.signals[:n])
     _series(rec, "/disturbance", list(DISTURBANCE_NAMES), times, traj.disturbance[:n])

@@ -10,6 +10,7 @@ from pathlib import Path
 import mujoco
 
 import mip_mj
+from mip_mj.controllers import Controller
 from mip_mj.episode import episode_params, simulate
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import npz
@@ -22,9 +23,10 @@ from mip_mj.summary import as_json
 from mip_mj.trajectory import Trajectory
 
 
-def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool,
-               params: MipParams | None = None) -> tuple[Trajectory, Outcome, dict]:
-    """Run the episode (``params``: a given parameter set, else the scenario's draw),
+def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: MipParams | None = None,
+               controller: Controller | None = None) -> tuple[Trajectory, Outcome, dict]:
+    """Run the episode (``params``: a given parameter set, else the scenario's draw;
+    ``controller``: one already built from the scenario, else built here),
     streaming the MCAP while it runs; then write the .rrd, the .npz trajectory and the
     .json summary. Every file is written under a temporary name and
     renamed when complete; nothing existing is overwritten."""
@@ -40,7 +42,7 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool,
                     "source": sc.source}}
     sink = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every) if mcap else None
     try:
-        traj = simulate(sc, params, sink=sink, on_model=sink.open if sink else None)
+        traj = simulate(sc, params, sink=sink, on_model=sink.open if sink else None, controller=controller)
         if sink:
             sink.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
     except BaseException:
@@ -50,7 +52,7 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool,
     outcome = evaluate(sc, traj)
     record = as_json(sc, traj, outcome, [str(f) for f in files.values()])
     if rerun:
-        rerun_log.write(files[".rrd"], traj, traj.meta["model"], pose_every=pose_every)
+        rerun_log.write(files[".rrd"], traj, traj.model, pose_every=pose_every)
     if ".npz" in files:
         npz_meta = {**meta, "status": traj.status, "reason": traj.reason}
         write_atomic(files[".npz"], lambda p: npz.write(p, traj, npz_meta))
