@@ -70,86 +70,105 @@ MAX_TORQUE = 1e10
 ChunkSink = Callable[[Trajectory, int, int], None]
 
 
-def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
-             sink: ChunkSink | None = None, chunk_seconds: float = 1.0,
-             on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None,
-             controller: controllers.Controller | None = None) -> Trajectory:
-    """Run one episode. ``params`` defaults to :func:`episode_params`; ``seed`` to the
-    scenario's; ``controller`` to :func:`make_controller` (pass one already built to build it
-    only once). Falls and divergence end the episode early with ``status``/``reason``.
+class Episode:
+    """One episode on the MuJoCo robot, advanced one control period at a time.
 
-    ``on_model(model, traj)`` is called once the model is compiled (a logger opens its file);
-    ``sink`` receives each ``chunk_seconds`` of finished samples while the episode runs."""
-    seed = scenario.seed if seed is None else seed
-    params = episode_params(scenario, seed) if params is None else params
-    seeds = Seeds.from_seed(seed)
-    sim = scenario.sim
-    spec = model_spec(params, scenario.model_path() or MODEL_PATH)
-    spec.option.timestep = sim.timestep
-    for actuator in spec.actuators:  # the model's motors saturate where the loop does
-        actuator.ctrlrange = [-scenario.actuator.torque_limit, scenario.actuator.torque_limit]
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    smap = StateMap(model)
-    ctrl = make_controller(scenario) if controller is None else controller
-    ctrl.reset()
+    Everything that does not depend on the state (the compiled model, references,
+    disturbance switching, sensor noise) is fixed at construction from (scenario, params,
+    seed). Each control step k: :meth:`observe` records sample k and returns what the
+    controller sees (None once the episode has ended: a fall, a divergence, the end), then
+    :meth:`act` applies the torques [T1, T2] (N·m, saturated at the torque limit) and steps
+    the physics to sample k + 1. :func:`simulate` and the Gymnasium environment both drive it.
+    """
 
-    ratio = round(sim.control_period / sim.timestep)
-    n_ctrl = round(sim.duration / sim.control_period)
-    dist = Disturbances(scenario.disturbances, model, n_ctrl * ratio, np.random.default_rng(seeds.disturbance))
-    noise_std = np.array([scenario.sensor_noise.std.get(k, 0.0) for k in STATE_NAMES])
-    limit = scenario.actuator.torque_limit
-    fall = scenario.success.fall_angle
+    def __init__(self, scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
+                 keep_mjcf: bool = False) -> None:
+        seed = scenario.seed if seed is None else seed
+        params = episode_params(scenario, seed) if params is None else params
+        seeds = Seeds.from_seed(seed)
+        sim = self.sim = scenario.sim
+        spec = model_spec(params, scenario.model_path() or MODEL_PATH)
+        spec.option.timestep = sim.timestep
+        for actuator in spec.actuators:  # the model's motors saturate where the loop does
+            actuator.ctrlrange = [-scenario.actuator.torque_limit, scenario.actuator.torque_limit]
+        self.model = model = spec.compile()
+        self.data = mujoco.MjData(model)
+        self.smap = StateMap(model)
+        self.ratio = round(sim.control_period / sim.timestep)
+        self.n_ctrl = n_ctrl = round(sim.duration / sim.control_period)
+        self.dist = Disturbances(scenario.disturbances, model, n_ctrl * self.ratio,
+                                 np.random.default_rng(seeds.disturbance))
+        self.limit = scenario.actuator.torque_limit
+        self.fall = scenario.success.fall_angle
+        self.signal_names: tuple[str, ...] = ()
+        self.traj = Trajectory.allocate(n_ctrl + 1, model.nq, (), seed=seed, params=params,
+                                        controller=scenario.controller.name, model=model,
+                                        mjcf=spec.to_xml() if keep_mjcf else None)
+        self.traj.t[:] = np.arange(n_ctrl + 1) * sim.control_period
+        reference_table(scenario, self.traj.t, self.traj.reference)
+        self.apply_at = self.dist.blocks(n_ctrl, self.ratio) if self.dist else [False] * n_ctrl
+        noise_std = np.array([scenario.sensor_noise.std.get(k, 0.0) for k in STATE_NAMES])
+        self.noise = (noise_std * np.random.default_rng(seeds.sensor).standard_normal((n_ctrl + 1, 6))
+                      if noise_std.any() else None)
+        self.k = 0
+        self.ended = False
+        initial = np.array([getattr(scenario.initial, k) for k in STATE_NAMES])
+        self.smap.write(self.data, initial)
 
-    traj = Trajectory.allocate(n_ctrl + 1, model.nq, ctrl.signal_names, seed=seed, params=params,
-                               controller=scenario.controller.name, model=model)
-    initial = np.array([getattr(scenario.initial, k) for k in STATE_NAMES])
-    smap.write(data, initial)
-    if on_model is not None:
-        traj.mjcf = spec.to_xml()  # the compiled model, for loggers (sweeps skip it)
-        on_model(model, traj)
-    every = max(1, round(chunk_seconds / sim.control_period))
-    written = 0
+    def record_signals(self, names: tuple[str, ...]) -> None:
+        """Make room for a controller's internals (before the first step)."""
+        self.signal_names = self.traj.signal_names = tuple(names)
+        self.traj.signals = np.zeros((self.n_ctrl + 1, len(names)))
 
-    # Everything that does not depend on the state is computed before the loop.
-    traj.t[:] = np.arange(n_ctrl + 1) * sim.control_period
-    reference_table(scenario, traj.t, traj.reference)
-    apply_at = dist.blocks(n_ctrl, ratio) if dist else [False] * n_ctrl
-    noise = (noise_std * np.random.default_rng(seeds.sensor).standard_normal((n_ctrl + 1, 6))
-             if noise_std.any() else None)
-    step = mujoco.mj_step
-    for k in range(n_ctrl + 1):
-        if sink is not None and k - written >= every:
-            sink(traj, written, k)
-            written = k
-        t = float(traj.t[k])
-        x = smap.read(data, traj.state[k])
-        traj.qpos[k] = data.qpos
+    def end(self, status: str, reason: str) -> None:
+        self.traj.status, self.traj.reason, self.ended = status, reason, True
+
+    def observe(self) -> np.ndarray | None:
+        """Record sample k (true state, MuJoCo pose) and return the measured state, or None
+        when the episode has ended (a fall ends it here)."""
+        if self.ended:
+            return None
+        k, traj = self.k, self.traj
+        x = self.smap.read(self.data, traj.state[k])
+        traj.qpos[k] = self.data.qpos
         traj.n = k + 1
         phi = x[4]
-        if not abs(phi) <= fall:  # also catches NaN
-            traj.status = "fallen" if math.isfinite(phi) else "diverged"
-            traj.reason = (f"|phi| = {abs(phi):.3f} rad > fall_angle {fall} at t = {t:.3f} s"
-                           if math.isfinite(phi) else f"non-finite state at t = {t:.3f} s")
-            break
-        meas = x if noise is None else x + noise[k]
-        if noise is not None:
-            traj.measured[k] = meas
-        cmd = ctrl(t, meas, traj.reference[k])
+        if not abs(phi) <= self.fall:  # also catches NaN
+            t = float(traj.t[k])
+            if math.isfinite(phi):
+                self.end("fallen", f"|phi| = {abs(phi):.3f} rad > fall_angle {self.fall} at t = {t:.3f} s")
+            else:
+                self.end("diverged", f"non-finite state at t = {t:.3f} s")
+            return None
+        if self.noise is None:
+            return x
+        meas = traj.measured[k]
+        np.add(x, self.noise[k], out=meas)
+        return meas
+
+    def act(self, cmd: np.ndarray, signals: np.ndarray | None = None) -> bool:
+        """Apply torques ``cmd`` [T1, T2] (N·m) from sample k to k + 1; False once ended."""
+        k, traj = self.k, self.traj
         traj.u_cmd[k] = cmd
-        traj.signals[k] = ctrl.signals
-        if k == n_ctrl:
+        if signals is not None:
+            traj.signals[k] = signals
+        if k == self.n_ctrl:  # the last sample: recorded, nothing more to simulate
             traj.u[k] = traj.u[k - 1] if k else 0.0
-            break
+            self.end(traj.status, traj.reason)
+            return False
+        t = float(traj.t[k])
         T1, T2 = float(cmd[0]), float(cmd[1])
         if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):  # NaN fails too
-            traj.status, traj.reason = "diverged", f"controller returned torque {T1:g}, {T2:g} at t = {t:.3f} s"
-            break
+            self.end("diverged", f"controller returned torque {T1:g}, {T2:g} at t = {t:.3f} s")
+            return False
+        limit = self.limit
         T1, T2 = min(max(T1, -limit), limit), min(max(T2, -limit), limit)  # saturation
+        data, model, ratio, dist = self.data, self.model, self.ratio, self.dist
         data.ctrl[0], data.ctrl[1] = T1, T2
         traj.u[k] = (T1, T2)
         i0 = k * ratio
-        if apply_at[k]:  # a disturbance switches, or varies, inside this control period
+        step = mujoco.mj_step
+        if self.apply_at[k]:  # a disturbance switches, or varies, inside this control period
             traj.disturbance[k] = dist.apply(data, i0)
             begin = i0
             for e in dist.edges(i0, i0 + ratio):
@@ -161,12 +180,51 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
             if dist:
                 traj.disturbance[k] = dist.value
             step(model, data, ratio)
-        if data.time < t + 0.5 * sim.control_period:  # MuJoCo resets the data when it diverges
-            traj.status = "diverged"
-            traj.reason = f"MuJoCo instability (bad qacc/qpos/qvel) after t = {t:.3f} s"
+        if data.time < t + 0.5 * self.sim.control_period:  # MuJoCo resets the data when it diverges
+            self.end("diverged", f"MuJoCo instability (bad qacc/qpos/qvel) after t = {t:.3f} s")
+            return False
+        self.k = k + 1
+        return True
+
+    def result(self) -> Trajectory:
+        """The valid part of the trajectory (``measured`` = the state where there is no noise)."""
+        traj = self.traj
+        if self.noise is None:
+            traj.measured[: traj.n] = traj.state[: traj.n]  # the controller saw the true state
+        return traj.truncated()
+
+
+def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
+             sink: ChunkSink | None = None, chunk_seconds: float = 1.0,
+             on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None,
+             controller: controllers.Controller | None = None) -> Trajectory:
+    """Run one episode. ``params`` defaults to :func:`episode_params`; ``seed`` to the
+    scenario's; ``controller`` to :func:`make_controller` (pass one already built to build it
+    only once). Falls and divergence end the episode early with ``status``/``reason``.
+
+    ``on_model(model, traj)`` is called once the model is compiled (a logger opens its file);
+    ``sink`` receives each ``chunk_seconds`` of finished samples while the episode runs."""
+    ep = Episode(scenario, params, seed, keep_mjcf=on_model is not None)
+    ctrl = make_controller(scenario) if controller is None else controller
+    ctrl.reset()
+    ep.record_signals(ctrl.signal_names)
+    traj = ep.traj
+    if on_model is not None:
+        on_model(ep.model, traj)
+    every = max(1, round(chunk_seconds / scenario.sim.control_period))
+    written = 0
+    t, ref, signals = traj.t, traj.reference, ctrl.signals
+    observe, act = ep.observe, ep.act
+    while True:
+        k = ep.k
+        if sink is not None and k - written >= every:
+            sink(traj, written, k)
+            written = k
+        meas = observe()
+        if meas is None:
             break
-    if noise is None:
-        traj.measured[: traj.n] = traj.state[: traj.n]  # the controller saw the true state
+        if not act(ctrl(float(t[k]), meas, ref[k]), signals):
+            break
     if sink is not None and traj.n > written:
         sink(traj, written, traj.n)
-    return traj.truncated()
+    return ep.result()
