@@ -1,0 +1,202 @@
+"""``python -m mip_mj.sweep SCENARIO.yaml``: a robustness sweep over parameter draws.
+
+Every episode is the same pure function as ``mip_mj.run`` (scenario, parameter set, seed);
+episode i's seed is spawned from the master seed (``SeedSequence(master).spawn(n)[i]``), so
+results do not depend on the number of workers or the order they finish in. With the
+``uniform`` method an episode is exactly ``python -m mip_mj.run SCENARIO --seed <its seed>``
+with the sweep's ±fraction randomization.
+
+Writes in ``--out``: ``results.csv`` (one row per episode), ``summary.json``, PNG figures,
+``worst/`` (MCAP + .rrd of the worst episodes), and ``episodes.jsonl`` (progress, for
+``--resume``). Exit code 0 when the thresholds hold, 1 when not, 2 for bad input, 130 when
+interrupted (finished episodes are kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mip_mj import scenario as scenario_mod
+from mip_mj.logs.episode import run_logged
+from mip_mj.params import TABLE1
+from mip_mj.scenario import Scenario, ScenarioError, Sweep
+from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
+from mip_mj.sweep.executors import run_local, run_ray
+from mip_mj.sweep.figures import write_figures
+from mip_mj.sweep.results import journaled, prepare_out, write_csv, write_summary
+from mip_mj.sweep.statistics import summarize, worst
+from mip_mj.sweep.task import Task
+
+
+class Progress:
+    """A progress bar on a terminal (tqdm), nothing otherwise."""
+
+    def __init__(self, total: int, initial: int) -> None:
+        self.bar = None
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="ep", file=sys.stderr)
+
+    def update(self) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", nargs="?", help="scenario YAML file, or a shipped scenario's name (--list)")
+    p.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
+    p.add_argument("-n", type=int, help="episodes (default: the scenario's sweep.episodes)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes")
+    p.add_argument("--executor", choices=("local", "ray"), default="local")
+    p.add_argument("--ray-address", help="an existing Ray cluster (default: a local Ray runtime)")
+    p.add_argument("--seed", type=int, help="master seed (default: the scenario's seed)")
+    p.add_argument("--out", help="output folder (default: sweeps/<scenario>_<master seed>)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--json", action="store_true", help="print summary.json to stdout")
+    p.add_argument("--resume", action="store_true", help="continue a sweep in --out")
+    args = p.parse_args(argv)
+    if not args.list and args.scenario is None:
+        p.error("the scenario is required (a YAML file or a shipped name; --list shows them)")
+    return args
+
+
+@dataclass
+class Plan:
+    """What one sweep command runs: the scenario and its sweep settings, the master seed, the
+    number of episodes, the output folder and the episodes already finished there."""
+
+    sc: Scenario
+    sweep: Sweep
+    master: int
+    n: int
+    out: Path
+    done: dict[int, dict[str, Any]]
+
+    def tasks(self) -> list[Task]:
+        """The episodes still to run, as (index, seed, factors)."""
+        seeds, factors = episode_seeds(self.master, self.n), design(self.sweep, self.master, self.n)
+        return [(i, seeds[i], factors[i]) for i in range(self.n) if i not in self.done]
+
+
+def plan(args: argparse.Namespace) -> Plan:
+    """Load the scenario and prepare the output folder (ScenarioError: bad input)."""
+    sc = scenario_mod.load(args.scenario, args.set)
+    sweep = sc.sweep or Sweep()
+    master = sc.seed if args.seed is None else args.seed
+    n = sweep.episodes if args.n is None else args.n
+    if n < 1 or master < 0 or args.workers < 1:
+        raise ScenarioError("-n and --workers must be >= 1 and --seed >= 0")
+    out = Path(args.out or Path("sweeps") / f"{sc.name}_{master}")
+    config = {"scenario": sc.model_dump(mode="json"), "master_seed": master, "episodes": n}
+    return Plan(sc, sweep, master, n, out, prepare_out(out, config, args.resume))
+
+
+def execute(p: Plan, tasks: list[Task], args: argparse.Namespace) -> tuple[list[dict[str, Any]], bool]:
+    """Run the tasks on the chosen executor, journaling each row as it finishes. Returns all
+    rows (those finished before included) and whether Ctrl-C stopped it early."""
+    rows = list(p.done.values())
+    progress = Progress(p.n, len(p.done))
+    try:
+        source = (run_ray(p.sc, tasks, args.ray_address) if args.executor == "ray"
+                  else run_local(p.sc, tasks, args.workers))
+        for row in journaled(p.out, source):
+            rows.append(row)
+            progress.update()
+    except KeyboardInterrupt:
+        return rows, True
+    finally:
+        progress.close()
+    return rows, False
+
+
+def write_results(p: Plan, args: argparse.Namespace, rows: list[dict[str, Any]], interrupted: bool,
+                  elapsed: float) -> dict[str, Any]:
+    """results.csv, the figures and worst/ (unless interrupted), summary.json; returns the summary."""
+    rows.sort(key=lambda r: r["index"])
+    write_csv(p.out / "results.csv", rows)
+    summary = summarize(rows, p.sweep, p.n)
+    summary.update(master_seed=p.master, method=p.sweep.method, fraction=p.sweep.fraction,
+                   names=list(p.sweep.names), executor=args.executor, workers=args.workers, wall_s=elapsed,
+                   simulated_s_per_episode=p.sc.sim.duration, interrupted=interrupted)
+    if not interrupted and rows:
+        summary["figures"] = [str(f) for f in write_figures(rows, p.sweep, p.out)]
+        summary["worst_logs"] = log_worst(p.sc, rows, p.sweep, p.master, p.n, p.out / "worst")
+    write_summary(p.out / "summary.json", summary)
+    return summary
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.sweep") -> int:
+    args = parse_args(argv, prog)
+    if args.list:
+        print(scenario_mod.describe_shipped())
+        return 0
+    try:
+        p = plan(args)
+        tasks = p.tasks()
+        started = time.perf_counter()
+        rows, interrupted = execute(p, tasks, args)
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    summary = write_results(p, args, rows, interrupted, time.perf_counter() - started)
+    print(json.dumps(summary, indent=2) if args.json else summary_text(summary, p.out))
+    if interrupted:
+        print(f"interrupted: {len(rows)}/{p.n} episodes kept in {p.out}; continue with --resume", file=sys.stderr)
+        return 130
+    return 0 if summary["pass"] else 1
+
+
+def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: int, n: int,
+              folder: Path) -> list[str]:
+    """Re-run the worst episodes with MCAP and Rerun logging (deterministic: same rows)."""
+    files: list[str] = []
+    factors = design(sweep, master, n)
+    for r in worst(rows, sweep.keep_worst):
+        if r["status"] == "error":
+            continue
+        i = r["index"]
+        ep, params = episode_scenario(sc, sweep, r["seed"], factors[i])
+        ep = ep.model_copy(update={"name": f"{sc.name}_episode{i}"})
+        _, _, record = run_logged(ep, folder, mcap=True, rerun=True, params=params)
+        files += [f for f in record["files"] if f.endswith((".mcap", ".rrd"))]
+    return files
+
+
+def summary_text(s: dict[str, Any], out: Path) -> str:
+    def f(v: Any) -> str:
+        return "—" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v))
+
+    lines = [f"sweep      {s['episodes']}/{s['planned']} episodes, {s['method']} ±{100 * s['fraction']:.0f} % "
+             f"on {', '.join(s['names'])}; master seed {s['master_seed']}",
+             f"verdict    {'PASS' if s['pass'] else 'FAIL'}",
+             f"  {'':28s} {'value':>10s} {'limit':>10s}"]
+    for k, t in s["thresholds"].items():
+        lines.append(f"  {k:28s} {f(t['value']):>10s} {f(t['limit']):>10s}  {'ok' if t['pass'] else 'FAIL'}")
+    lines += [f"  max |φ| p50 / p95 / max     {f(s['p50_abs_phi_deg'])} / {f(s['p95_abs_phi_deg'])} / "
+              f"{f(s['max_abs_phi_deg'])} deg",
+              f"  settling time p50 / p95     {f(s['p50_settling_time'])} / {f(s['p95_settling_time'])} s",
+              f"  cost                        {f(s['mean_episode_wall_s'])} s per episode for "
+              f"{s['simulated_s_per_episode']:.1f} s simulated; {s['wall_s']:.1f} s wall with "
+              f"{s['workers'] if s['executor'] == 'local' else 'ray'} worker(s)",
+              "worst episodes:"]
+    for w in s["worst"]:
+        p = "  ".join(f"{k}={w[k]:.4g}" for k in TABLE1 if w.get(k) is not None)
+        lines.append(f"  #{w['index']} seed {w['seed']} {'ok' if w['success'] else 'FAIL'} "
+                     f"max|φ|={f(w['max_abs_phi_deg'])}°  {p}  {w['reason']}")
+    extra = ", figures, worst/" if s.get("figures") else ""
+    lines.append(f"wrote      {out}/results.csv, summary.json{extra}")
+    return "\n".join(lines)

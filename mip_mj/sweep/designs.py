@@ -1,0 +1,53 @@
+"""Experiment designs: which parameter set and seed each sweep episode gets.
+
+Seeds are spawned from the master seed, so an episode's seed depends on its index only (not on
+``n``, the number of workers or the order episodes finish in). A design's factors multiply the
+scenario's own parameters (dimensionless, ×nominal); ``uniform`` has none: each episode draws its
+parameters from its own seed, exactly as ``python -m mip_mj.run --seed``.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from scipy.stats import qmc
+
+from mip_mj.episode import episode_params
+from mip_mj.params import MipParams
+from mip_mj.scenario import Randomize, Scenario, Sweep
+
+#: Per episode: the factors (×nominal) of the varied parameters, or None (``uniform``).
+Factors = dict[str, float] | None
+
+
+def episode_seeds(master: int, n: int) -> list[int]:
+    """Episode i's seed, spawned from the master seed (independent of n's split)."""
+    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(master).spawn(n)]
+
+
+def design(sweep: Sweep, master: int, n: int) -> list[Factors]:
+    """Per episode: the factors (×nominal) of the varied parameters, or None for
+    ``uniform``, whose draw is the episode's own seeded randomization."""
+    k, f = len(sweep.names), sweep.fraction
+    if sweep.method == "uniform":
+        return [None] * n
+    if sweep.method == "corners":
+        corners = list(itertools.product((-1.0, 1.0), repeat=k))
+        if n < len(corners):  # a seeded subset, in corner order
+            pick = np.random.default_rng(master).choice(len(corners), size=n, replace=False)
+            corners = [corners[i] for i in sorted(pick)]
+        rows = [corners[i % len(corners)] for i in range(n)]  # n > 2^k repeats them, with new seeds
+    else:  # Latin hypercube on [-1, 1]^k
+        rows = (2 * qmc.LatinHypercube(d=k, seed=master).random(n) - 1).tolist()
+    return [{name: 1.0 + f * v for name, v in zip(sweep.names, row, strict=True)} for row in rows]
+
+
+def episode_scenario(sc: Scenario, sweep: Sweep, seed: int, factors: Factors) -> tuple[Scenario, MipParams]:
+    """One sweep episode: its scenario and the parameter set it runs on. ``uniform``: the
+    sweep's seeded ±fraction draw (as ``mip_mj.run --seed``); a design: its factors times the
+    scenario's own parameters. The controller is always designed on the scenario's nominal."""
+    rnd = Randomize(fraction=sweep.fraction, names=sweep.names) if factors is None else None
+    ep = sc.model_copy(update={"robot": sc.robot.model_copy(update={"randomize": rnd}), "seed": seed})
+    params = episode_params(ep, seed) if factors is None else ep.base_params().scaled(factors)
+    return ep, params

@@ -1,0 +1,39 @@
+"""One sweep task, (index, seed, factors), run → its results row.
+
+A row is a flat dict, as written to ``episodes.jsonl`` and ``results.csv``: ``index``, ``seed``,
+the parameter set (SI units, Table 1's names), ``success``, ``status``, ``reason``, the response
+metrics (``mip_mj.metrics``) and ``wall_s`` (the episode's wall-clock cost, s). A task is a pure
+function of the scenario and its (index, seed, factors), so any executor gives the same rows.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from mip_mj.episode import simulate
+from mip_mj.outcome import evaluate
+from mip_mj.params import TABLE1
+from mip_mj.scenario import Scenario, Sweep
+from mip_mj.sweep.designs import Factors, episode_scenario
+
+#: (episode index, episode seed, design factors or None).
+Task = tuple[int, int, Factors]
+
+
+def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[str, Any]:
+    """One sweep episode → its results row. Never raises: an exception is a failure row."""
+    t0 = time.perf_counter()
+    sweep = sc.sweep or Sweep()
+    row: dict[str, Any] = {"index": index, "seed": seed}
+    ep, params = episode_scenario(sc, sweep, seed, factors)
+    row.update({k: getattr(params, k) for k in TABLE1})
+    try:
+        traj = simulate(ep, params, seed=seed)
+        out = evaluate(ep, traj)
+        row.update(success=out.success, status=traj.status, reason="; ".join(out.failures))
+        row.update(out.metrics)
+    except Exception as e:  # a crashing episode is a recorded failure, and the sweep goes on
+        row.update(success=False, status="error", reason=f"{type(e).__name__}: {e}")
+    row["wall_s"] = time.perf_counter() - t0
+    return row
