@@ -14,19 +14,12 @@ import numpy as np
 import scipy.linalg
 from mip_mj.controllers.base import Controller, register
 
-#: Weights that reproduce the paper's printed K (Section IV) on the Table 1 model: fitted
-#: to the printed gain (diag Q to 4 digits, R = 0.8·I); see tests/test_h2.py.
+#: Default weights: NOT printed by the paper (it gives no Q, R). Fitted so that eq. 46 on
+#: the Table 1 model reproduces the paper's printed K (:data:`mip_mj.paper.PAPER_K`,
+#: Section IV): diag Q to 4 digits, R = 0.8·I; see tests/test_controllers.py. They are this
+#: controller's defaults, not paper values, so they live here and not in :mod:`mip_mj.paper`.
 PAPER_Q = (2.0002, 0.7957, 1.0001, 0.9978, 4.501, 1.0305)
 PAPER_R = 0.8
-
-#: The paper's printed gain and closed-loop poles (Section IV), for comparison only.
-PAPER_K = np.array(
-    [
-        [-1.1181, -1.4113, 0.7906, 0.7916, -5.3592, -1.2632],
-        [-1.1181, -1.4113, -0.7906, -0.7916, -5.3592, -1.2632],
-    ]
-)
-PAPER_POLES = (-1070.739, -733.323, -2.273 + 1.784j, -2.273 - 1.784j, -1.395, -1.000)
 
 
 def weights_from_outputs(C1: np.ndarray, D12: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -69,11 +69,6 @@ def open_loop_poles(p: MipParams = NOMINAL) -> np.ndarray:
     return ev[np.argsort(ev.real)]
 
 
-#: The paper's printed open-loop unstable pole (Section II). It does not follow from its own
-#: Table 1 (that gives sqrt(a2) = 12.1669 1/s); kept only to show beside the computed value.
-PAPER_UNSTABLE_POLE = 10.9719
-
-
 def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretization: x[k+1] = Φ x[k] + Γ u[k]."""
     n, m = B.shape

@@ -1,5 +1,5 @@
-"""An episode's outcome: its metrics, the verdict against the scenario's success
-criteria, and the paper's Table 2 values to show beside them."""
+"""An episode's outcome: its metrics and the verdict against the scenario's success
+criteria. (The paper's Table 2 values shown beside them are in :mod:`mip_mj.paper`.)"""
 
 from __future__ import annotations
 
@@ -9,18 +9,6 @@ from dataclasses import dataclass, field
 from mip_mj.metrics import response_metrics
 from mip_mj.scenario import Scenario
 from mip_mj.trajectory import Trajectory
-
-#: The paper's Table 2 (and Section IV for SMC alone), by controller registry name. These
-#: are the paper's printed values, shown beside ours; nothing here enters a result.
-PAPER_TABLE2: dict[str, dict[str, float | None]] = {
-    "ibsmc": {"position_settling_time": 24.421, "position_rise_time": 1.278, "position_overshoot_pct": 6.0205,
-              "phi_settling_time": 14.2409, "phi_rise_time": 1.8566, "phi_min_deg": -14.33, "phi_max_deg": 11.3},
-    "optimal_smc": {"position_settling_time": 5.0, "position_rise_time": 1.9, "position_overshoot_pct": 0.2,
-                    "phi_settling_time": 5.0, "phi_rise_time": 0.2, "phi_min_deg": -1.9, "phi_max_deg": 2.2},
-    "h2smc": {"position_settling_time": 1.5, "position_rise_time": 0.7, "position_overshoot_pct": 0.18,
-              "phi_settling_time": 2.5, "phi_rise_time": 0.09, "phi_min_deg": -0.9, "phi_max_deg": 0.4},
-    "smc": {"position_settling_time": 15.0, "phi_settling_time": 15.0},  # Section IV text
-}
 
 
 @dataclass

@@ -14,23 +14,26 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
+from mip_mj.paper import PAPER_TABLE1
+
 #: The parameters of Table 1 that a scaling or randomization may change (g is a constant).
 TABLE1: tuple[str, ...] = ("M_b", "M_w", "h", "R", "l", "I_x", "I_z", "I_a")
 
 
 @dataclasses.dataclass(frozen=True)
 class MipParams:
-    """One parameter set of the mobile inverted pendulum (Table 1 by default)."""
+    """One parameter set of the mobile inverted pendulum (Table 1 by default, from
+    :data:`mip_mj.paper.PAPER_TABLE1`)."""
 
-    M_b: float = 0.502  # body mass, kg
-    M_w: float = 0.054  # one wheel's mass, kg
-    h: float = 0.31  # body COM height above the axle, m
-    R: float = 0.065  # wheel radius, m
-    l: float = 0.18  # half track: axle centre to each wheel, m
-    I_x: float = 9.1196e-4  # body pitch inertia about its COM, kg·m²
-    I_z: float = 6.693e-3  # body yaw inertia about its COM, kg·m²
-    I_a: float = 2.851585e-5  # wheel inertia about the axle, kg·m²
-    g: float = 9.81  # gravity, m·s⁻²
+    M_b: float = PAPER_TABLE1["M_b"]  # body mass, kg
+    M_w: float = PAPER_TABLE1["M_w"]  # one wheel's mass, kg
+    h: float = PAPER_TABLE1["h"]  # body COM height above the axle, m
+    R: float = PAPER_TABLE1["R"]  # wheel radius, m
+    l: float = PAPER_TABLE1["l"]  # half track: axle centre to each wheel, m
+    I_x: float = PAPER_TABLE1["I_x"]  # body pitch inertia about its COM, kg·m²
+    I_z: float = PAPER_TABLE1["I_z"]  # body yaw inertia about its COM, kg·m²
+    I_a: float = PAPER_TABLE1["I_a"]  # wheel inertia about the axle, kg·m²
+    g: float = PAPER_TABLE1["g"]  # gravity, m·s⁻²
     I_y: float | None = None  # body roll inertia about its COM, kg·m²; None = I_x + I_z
 
     def __post_init__(self) -> None:

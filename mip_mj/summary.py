@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from mip_mj.outcome import PAPER_TABLE2, Outcome
+from mip_mj.outcome import Outcome
+from mip_mj.paper import PAPER_TABLE2
 from mip_mj.params import TABLE1
 from mip_mj.scenario import Scenario
 from mip_mj.trajectory import Trajectory

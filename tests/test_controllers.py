@@ -4,12 +4,13 @@ import control
 import numpy as np
 import pytest
 import scipy.linalg
-from mip_mj.controllers.h2 import PAPER_K, PAPER_Q, PAPER_R, H2StateFeedback, h2_gain
+from mip_mj.controllers.h2 import PAPER_Q, PAPER_R, H2StateFeedback, h2_gain
 from mip_mj.controllers.smc import UnitVectorSMC
 
 from mip_mj import controllers
 from mip_mj.episode import simulate
 from mip_mj.linear import simulate_linear, state_space
+from mip_mj.paper import PAPER_K
 from mip_mj.scenario import validate
 
 A, B = state_space()

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from mip_mj.linear import PAPER_UNSTABLE_POLE, coefficients, open_loop_poles, state_space
+from mip_mj.linear import coefficients, open_loop_poles, state_space
+from mip_mj.paper import PAPER_UNSTABLE_POLE
 from mip_mj.params import NOMINAL
 
 
