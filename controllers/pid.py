@@ -11,6 +11,7 @@ Defaults are of the same size as the paper's H₂ gain, so the two are comparabl
 from __future__ import annotations
 
 import numpy as np
+
 from mip_mj.controllers.base import Controller, NonNegative, Positive, register
 
 

@@ -27,6 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 import scipy.signal
+
 from mip_mj.controllers.base import Controller, Fraction, NonNegative, Positive, Weights, register
 from mip_mj.controllers.h2 import H2StateFeedback
 

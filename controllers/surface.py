@@ -29,6 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 import scipy.signal
+
 from mip_mj.controllers.base import Controller, NonNegative, Positive, Weights, register
 from mip_mj.controllers.h2 import PAPER_Q
 
