@@ -138,14 +138,7 @@ class H2SlidingMode(UnitVectorSMC):
     """The paper's H₂ sliding mode controller (eq. 33): u_eq from H₂ state feedback
     (eq. 45, the weights of :class:`controllers.h2.H2StateFeedback`) plus eq. 39's u_sw."""
 
-    def __init__(
-        self,
-        A: np.ndarray,
-        B: np.ndarray,
-        dt: float,
-        Q: Weights | None = None,
-        R: Weights | None = None,
-        **smc,
-    ) -> None:
+    def __init__(self, A: np.ndarray, B: np.ndarray, dt: float, Q: Weights | None = None,
+                 R: Weights | None = None, **smc) -> None:
         h2 = H2StateFeedback(A, B, dt, Q=Q, R=R)
         super().__init__(A, B, dt, h2.K, **smc)

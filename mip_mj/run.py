@@ -19,8 +19,8 @@ from mip_mj.summary import as_json, side_by_side, text
 
 def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog=prog, description=__doc__)
-    p.add_argument("scenario", nargs="?", help="scenario YAML file, or a shipped scenario's name (--list)")
-    p.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
+    p.add_argument("scenario", help="scenario YAML file, or a shipped scenario's name (--list)")
+    p.add_argument("--list", action=scenario_mod.ListShipped)
     p.add_argument("--out", help="output folder (default: the scenario's logging.out, 'logs')")
     p.add_argument("--seed", type=int, help="episode seed (randomization, noise); overrides the scenario's")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -31,10 +31,7 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--npz", action="store_true", help="also write the trajectory as a NumPy .npz")
     p.add_argument("--compare", metavar="NAMES",
                    help="comma-separated controllers to run on this scenario and show side by side (no logs)")
-    args = p.parse_args(argv)
-    if not args.list and args.scenario is None:
-        p.error("the scenario is required (a YAML file or a shipped name; --list shows them)")
-    return args
+    return p.parse_args(argv)
 
 
 def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller]:
@@ -75,9 +72,6 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
 
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> int:
     args = parse_args(argv, prog)
-    if args.list:
-        print(scenario_mod.describe_shipped())
-        return 0
     try:
         sc, ctrl = prepare(args)
         if args.compare:

@@ -57,8 +57,8 @@ class Progress:
 def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("scenario", nargs="?", help="scenario YAML file, or a shipped scenario's name (--list)")
-    p.add_argument("--list", action="store_true", help="list the shipped scenarios and exit")
+    p.add_argument("scenario", help="scenario YAML file, or a shipped scenario's name (--list)")
+    p.add_argument("--list", action=scenario_mod.ListShipped)
     p.add_argument("-n", type=int, help="episodes (default: the scenario's sweep.episodes)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes")
     p.add_argument("--executor", choices=("local", "ray"), default="local")
@@ -68,10 +68,7 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     p.add_argument("--resume", action="store_true", help="continue a sweep in --out")
-    args = p.parse_args(argv)
-    if not args.list and args.scenario is None:
-        p.error("the scenario is required (a YAML file or a shipped name; --list shows them)")
-    return args
+    return p.parse_args(argv)
 
 
 @dataclass
@@ -141,9 +138,6 @@ def write_results(p: Plan, args: argparse.Namespace, rows: list[dict[str, Any]],
 
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.sweep") -> int:
     args = parse_args(argv, prog)
-    if args.list:
-        print(scenario_mod.describe_shipped())
-        return 0
     try:
         p = plan(args)
         tasks = p.tasks()

@@ -1,8 +1,7 @@
-"""Scenario files: schema, safe loading, and ``--set`` overrides.
+"""The scenario schema (pydantic): every key, its type, default, unit and range.
 
-A scenario is YAML validated by pydantic before anything runs. Units are SI, angles in
-radians, times in seconds. Errors are raised as :class:`ScenarioError`, one line per
-problem, naming the file and the key path.
+Units are SI, angles in radians, times in seconds. Unknown keys, NaN/inf and impossible
+values are refused; :mod:`mip_mj.scenario.loading` reads files into it.
 """
 
 from __future__ import annotations
@@ -11,10 +10,8 @@ import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from mip_mj import shipped
 from mip_mj.params import TABLE1, MipParams
 from mip_mj.trajectory import STATE_NAMES
 
@@ -213,139 +210,3 @@ class Scenario(_Strict):
         if not p.is_absolute() and self.source:
             p = Path(self.source).parent / p
         return p
-
-
-# --- loading -----------------------------------------------------------------------------
-_BoundedLoader = yaml.SafeLoader  # no tags that build Python objects
-
-
-def _check_expanded_size(doc: Any, limit: int = MAX_YAML_NODES) -> None:
-    """Refuse documents whose aliases expand to more than ``limit`` values ("billion
-    laughs"): PyYAML shares aliased objects, but validation and logging would walk them."""
-    count, stack = 0, [doc]
-    while stack:
-        obj = stack.pop()
-        count += 1
-        if count > limit:
-            raise yaml.YAMLError(f"more than {limit} values after alias expansion")
-        if isinstance(obj, dict):
-            stack.extend(obj.keys())
-            stack.extend(obj.values())
-        elif isinstance(obj, list):
-            stack.extend(obj)
-
-
-def _format(source: str, err: ValidationError) -> str:
-    lines = []
-    for e in err.errors():
-        path = ".".join(str(p) for p in e["loc"]) or "(top level)"
-        msg = e["msg"].removeprefix("Value error, ")
-        if e["type"] == "extra_forbidden":
-            msg = "unknown key"
-        lines.append(f"{source}: {path}: {msg}")
-    return "\n".join(lines)
-
-
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: YAML scalar/flow syntax (``60``, ``true``, ``[1, 2]``, ``h2``)."""
-    try:
-        return yaml.load(text, Loader=_BoundedLoader)
-    except yaml.YAMLError:
-        return text
-
-
-def apply_override(doc: dict[str, Any], assignment: str) -> None:
-    """Apply ``key.path=value`` to a raw scenario mapping (list items by index)."""
-    key, sep, value = assignment.partition("=")
-    if not sep or not key:
-        raise ScenarioError(f"--set {assignment!r}: expected key.path=value")
-    parts = key.split(".")
-    node: Any = doc
-    for i, part in enumerate(parts[:-1]):
-        nxt = node[int(part)] if isinstance(node, list) and part.isdigit() else None
-        if isinstance(node, dict):
-            nxt = node.setdefault(part, {})
-        if not isinstance(nxt, (dict, list)):
-            raise ScenarioError(f"--set {key}: {'.'.join(parts[: i + 1])} is not a mapping")
-        node = nxt
-    last = parts[-1]
-    if isinstance(node, list):
-        if not last.isdigit() or int(last) >= len(node):
-            raise ScenarioError(f"--set {key}: no list item {last}")
-        node[int(last)] = parse_value(value)
-    else:
-        node[last] = parse_value(value)
-
-
-def locate(name: str | Path) -> Path:
-    """A scenario file: ``name`` if it exists, else the shipped scenario of that name
-    (``"disturbance"`` → the package's ``disturbance.yaml``)."""
-    path = Path(name)
-    if path.exists():
-        return path
-    found = shipped.scenario_path(str(name))
-    if found is not None:
-        return found
-    raise ScenarioError(f"{name}: no such file, and no shipped scenario of that name "
-                        f"(shipped: {', '.join(shipped.scenario_names())})")
-
-
-def describe_shipped() -> str:
-    """One line per shipped scenario: its name and description."""
-    lines = []
-    for name in shipped.scenario_names():
-        sc = load(name)
-        lines.append(f"{name:14s} {sc.description}")
-    return "\n".join(lines)
-
-
-def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """Read, override and validate a scenario (a file, or a shipped scenario's name);
-    raises :class:`ScenarioError`."""
-    path = locate(path)
-    src = str(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise ScenarioError(f"{src}: cannot read: {e.strerror}") from None
-    if len(raw) > MAX_YAML_BYTES:
-        raise ScenarioError(f"{src}: file larger than {MAX_YAML_BYTES} bytes")
-    try:
-        doc = yaml.load(raw.decode("utf-8"), Loader=_BoundedLoader)
-        _check_expanded_size(doc)
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{src}: not UTF-8 text") from None
-    except yaml.YAMLError as e:
-        raise ScenarioError(f"{src}: invalid YAML: {' '.join(str(e).split())}") from None
-    if doc is None:
-        doc = {}
-    if not isinstance(doc, dict):
-        raise ScenarioError(f"{src}: (top level): expected a mapping of keys, got {type(doc).__name__}")
-    for assignment in overrides:
-        apply_override(doc, assignment)
-    doc.setdefault("name", path.stem)
-    return validate(doc, src)
-
-
-def validate(doc: dict[str, Any], source: str = "<scenario>") -> Scenario:
-    """Validate a raw mapping as a scenario; raises :class:`ScenarioError`."""
-    try:
-        sc = Scenario.model_validate({**doc, "source": None})
-    except ValidationError as e:
-        raise ScenarioError(_format(source, e)) from None
-    return sc.model_copy(update={"source": source, "controller": _checked_controller(sc.controller, source)})
-
-
-def _checked_controller(spec: ControllerSpec, source: str) -> ControllerSpec:
-    """The controller's name resolved and its parameters validated against its declaration."""
-    from mip_mj import controllers  # the registry (controllers never import this module)
-
-    try:
-        controllers.lookup(spec.name)
-    except ValueError as e:
-        raise ScenarioError(f"{source}: controller.name: {e}") from None
-    try:
-        params = controllers.check_params(spec.name, spec.params)
-    except ValueError as e:
-        raise ScenarioError("\n".join(f"{source}: controller.{line}" for line in str(e).splitlines())) from None
-    return spec.model_copy(update={"params": params})
