@@ -23,7 +23,7 @@ class PidCascade(Controller):
 
     def __init__(
         self, A: np.ndarray, B: np.ndarray, dt: float,
-        k_px: NonNegative = 0.20, k_dx: NonNegative = 0.27, k_ix: NonNegative = 0.01,  # position PID, rad/m rad·s/m rad/(m·s)
+        k_px: NonNegative = 0.20, k_dx: NonNegative = 0.27, k_ix: NonNegative = 0.01,  # position PID (rad per m ...)
         k_pphi: NonNegative = 5.4, k_dphi: NonNegative = 1.26,  # pitch PD, N·m/rad, N·m·s/rad
         k_ppsi: NonNegative = 0.79, k_dpsi: NonNegative = 0.79,  # yaw PD, N·m/rad, N·m·s/rad
         max_tilt: Positive = 0.2,  # rad, the outer loop's tilt command limit
