@@ -5,7 +5,7 @@ state of the same shape; outputs are wheel torques ``[T1, T2]`` in N·m (T1 = ri
 Nothing here imports MuJoCo, so a controller runs on the linear model and on the robot alike.
 """
 
-from mip_mj.controllers import h2, pid, smc, surface  # noqa: F401  (registers the built-in controllers)
+from mip_mj.controllers import h2, pid, policy, smc, surface  # noqa: F401  (registers the built-in controllers)
 from mip_mj.controllers.base import (
     Controller,
     available,

@@ -131,7 +131,8 @@ def measure(quick: bool = False) -> dict[str, Any]:
                                        "cores": os.cpu_count(), "python": platform.python_version(),
                                        "mujoco": mujoco.__version__, "model": str(MODEL_PATH.name)},
                            "bare": bare}
-    res["closed_loop_us"] = {n: closed_loop_us(n, dur) for n in controllers.available() if not n.startswith("test")}
+    res["closed_loop_us"] = {n: closed_loop_us(n, dur) for n in controllers.available()
+                            if not n.startswith("test") and n != "policy"}  # policy: needs a saved file
     res["closed_loop_ratio"] = {n: v / bare["python_loop_us"] for n, v in res["closed_loop_us"].items()}
     long, short = (10.0, 2.0) if quick else (60.0, 5.0)
     for logs in (False, True):
