@@ -2,7 +2,7 @@
 
     pip install -e '.[rl]'
     python examples/train_ppo.py [--scenario robustness] [--control-period 0.01]
-                                 [--timesteps 300000] [--episodes 64] [--seed 0] [--out runs/ppo]
+                                 [--timesteps 1000000] [--max-minutes 12] [--episodes 64] [--seed 0] [--out runs/ppo]
 
 Trains on ``MipMj-v0`` with the scenario's own randomization (robustness: ±25 % on every
 Table 1 parameter, a fresh draw each episode) and disturbance, at ``--control-period``
@@ -35,7 +35,14 @@ TRAINING_REWARD = {"position": 10.0}
 def train(args: argparse.Namespace, overrides: list[str], out: Path) -> Path:
     import torch
     from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
+
+    class WallClock(BaseCallback):
+        """Stops learning once ``--max-minutes`` of wall time have passed (a shared machine)."""
+
+        def _on_step(self) -> bool:
+            return time.perf_counter() - t0 < 60 * args.max_minutes
 
     torch.set_num_threads(1)  # the machine has two cores; the environments use the other
     env = make_vec_env("MipMj-v0", n_envs=args.envs, seed=args.seed,
@@ -44,15 +51,17 @@ def train(args: argparse.Namespace, overrides: list[str], out: Path) -> Path:
                 gae_lambda=0.95, learning_rate=3e-4, policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.0},
                 verbose=0, device="cpu")
     t0 = time.perf_counter()
-    model.learn(total_timesteps=args.timesteps, progress_bar=False)
+    model.learn(total_timesteps=args.timesteps, callback=WallClock(), progress_bar=False)
     wall = time.perf_counter() - t0
+    trained = int(model.num_timesteps)
     path = out / "policy.zip"
     model.save(path)
-    meta = {"scenario": args.scenario, "overrides": overrides, "timesteps": args.timesteps, "envs": args.envs,
+    meta = {"scenario": args.scenario, "overrides": overrides, "timesteps": trained, "asked_timesteps": args.timesteps,
+            "envs": args.envs,
             "seed": args.seed, "reward": vars(RewardWeights(**TRAINING_REWARD)), "train_wall_s": wall,
             "torch": torch.__version__}
     (out / "policy.json").write_text(json.dumps(meta, indent=2) + "\n")
-    print(f"trained {args.timesteps} steps in {wall:.0f} s → {path}")
+    print(f"trained {trained} steps in {wall:.0f} s → {path}")
     return path
 
 
@@ -78,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scenario", default="robustness")
     p.add_argument("--control-period", type=float, default=0.01, help="s, the policy's (training and sweep)")
-    p.add_argument("--timesteps", type=int, default=300_000)
+    p.add_argument("--timesteps", type=int, default=1_000_000)
+    p.add_argument("--max-minutes", type=float, default=12.0, help="stop training after this wall time")
     p.add_argument("--envs", type=int, default=4, help="environments stepped together (in this process)")
     p.add_argument("--episodes", type=int, default=64, help="episodes per sweep")
     p.add_argument("--workers", type=int, default=2, help="sweep worker processes")
