@@ -56,9 +56,10 @@ def reference_table(scenario: Scenario, t: np.ndarray, out: np.ndarray) -> np.nd
 
 
 def make_controller(scenario: Scenario) -> controllers.Controller:
-    """The scenario's controller, designed on the linear model of the *nominal* robot
-    (the scenario's parameters before randomization: a controller never knows the draw)."""
-    A, B = state_space(scenario.base_params())
+    """The scenario's controller, designed on the linear model of ``controller.design``, else
+    of the *nominal* robot (the scenario's parameters before randomization: a controller
+    never knows the draw)."""
+    A, B = state_space(scenario.design_params())
     spec = scenario.controller
     return controllers.make(spec.name, A, B, scenario.sim.control_period, **spec.params)
 

@@ -8,10 +8,14 @@
 - **rise time** ``t_r``: 10 % → 90 % of the way from the value at the event to the target
   (position step) or to the first peak of the deviation (pendulum).
 - **overshoot** ``M_p``: peak beyond the target as a percentage of the step size.
-- **deviation**: the pendulum angle's minimum and maximum over the episode, degrees.
+- **deviation**: the pendulum angle's minimum and maximum, degrees.
 - **effort**: ∫ (T1² + T2²) dt in N²·m²·s; **peak torque**: max |T_i| in N·m.
-- **chattering**: total variation of the applied torques per second, Σ|ΔT_i| / duration, N·m/s.
+- **chattering**: total variation of the applied torques per second, Σ|ΔT_i| / (t_end − t0),
+  N·m/s: ≈ 0.5 for the nominal robot rejecting the 1 N·m pulse, hundreds for a limit cycle
+  (the torque alternating sign every control step).
 
+Every metric is measured on the window from the event ``t0`` to the end, except the ones in
+:data:`WHOLE_EPISODE` (``max_abs_phi_deg``: the safety bound, never exceeded, from t = 0).
 A signal that never settles reports ``None`` (it still counts as unsettled for criteria).
 """
 
@@ -24,6 +28,9 @@ import numpy as np
 POSITION_FLOOR = 1e-3  # m
 PHI_FLOOR = math.radians(0.05)  # rad
 BAND = 0.02
+
+#: The metrics measured over the whole episode (t = 0 to the end); all others from the event.
+WHOLE_EPISODE = frozenset({"max_abs_phi_deg"})
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, target: float, band: float, t0: float = 0.0) -> float | None:
@@ -86,7 +93,8 @@ def response_metrics(t: np.ndarray, x: np.ndarray, phi: np.ndarray, u: np.ndarra
                      x_target: float, t0: float, x_from: float | None = None) -> dict[str, float | None]:
     """All metrics for position ``x`` (m) held at or driven to ``x_target`` from event time
     ``t0``, pendulum angle ``phi`` (rad) and applied torques ``u`` (N·m). ``x_from``: the
-    reference before a position step at ``t0`` (None: no step, a return to ``x_target``)."""
+    reference before a position step at ``t0`` (None: no step, a return to ``x_target``).
+    Measured on ``t >= t0`` except :data:`WHOLE_EPISODE`."""
     after = t >= t0
     m: dict[str, float | None] = {}
     if x_from is not None and x_target != x_from:
@@ -109,11 +117,13 @@ def response_metrics(t: np.ndarray, x: np.ndarray, phi: np.ndarray, u: np.ndarra
         if k > 0:
             m["phi_rise_time"] = rise_time(t[after][: k + 1], phi_after[: k + 1], float(phi_after[0]),
                                            float(phi_after[k]), t0)
-    m["phi_min_deg"] = float(np.degrees(phi.min()))
-    m["phi_max_deg"] = float(np.degrees(phi.max()))
-    m["max_abs_phi_deg"] = float(np.degrees(np.abs(phi).max()))
+    window = phi_after if phi_after.size else phi[-1:]
+    m["phi_min_deg"] = float(np.degrees(window.min()))
+    m["phi_max_deg"] = float(np.degrees(window.max()))
+    m["max_abs_phi_deg"] = float(np.degrees(np.abs(phi).max()))  # whole episode
     m["final_position_error"] = float(abs(x[-1] - x_target))
-    m["effort"] = effort(t, u)
-    m["peak_torque"] = float(np.abs(u).max())
-    m["chattering"] = total_variation_rate(t, u)
+    t_w, u_w = (t[after], u[after]) if after.any() else (t[-1:], u[-1:])
+    m["effort"] = effort(t_w, u_w)
+    m["peak_torque"] = float(np.abs(u_w).max())
+    m["chattering"] = total_variation_rate(t_w, u_w)
     return m

@@ -18,6 +18,7 @@ ROWS = (  # metric key, label, unit
     ("phi_rise_time", "pendulum rise time t_r", "s"),
     ("phi_min_deg", "pendulum deviation min", "deg"),
     ("phi_max_deg", "pendulum deviation max", "deg"),
+    ("max_abs_phi_deg", "max |φ| (whole episode)", "deg"),
     ("final_position_error", "final position error", "m"),
     ("effort", "control effort", "N²m²s"),
     ("peak_torque", "peak torque", "N·m"),
@@ -47,6 +48,9 @@ def as_json(scenario: Scenario, traj: Trajectory, outcome: Outcome, files: list[
         "reason": traj.reason,
         "success": outcome.success,
         "failures": outcome.failures,
+        "margin": outcome.margin,
+        "nearest_criterion": outcome.nearest,
+        "margins": outcome.margins,
         "event_time": outcome.event_time,
         "duration": traj.duration,
         "metrics": outcome.metrics,
@@ -66,6 +70,8 @@ def text(record: dict[str, Any]) -> str:
         lines.append("parameters " + "  ".join(f"{k}={p[k]:.4g}" for k in TABLE1))
     verdict = "PASS" if record["success"] else "FAIL"
     lines.append(f"verdict    {verdict}" + ("" if record["success"] else ": " + "; ".join(record["failures"])))
+    lines.append(f"margin     {record['margin']:+.3f}  (nearest criterion: {record['nearest_criterion']}; "
+                 "1 − value/limit, < 0 fails, ≤ −1 a fall)")
     lines.append(f"metrics (from t = {record['event_time']:g} s)")
     paper = record["paper_table2"]
     header = f"  {'':34s} {'this run':>10s}" + (f" {'paper':>10s}" if paper else "")
@@ -88,6 +94,7 @@ def side_by_side(records: list[dict[str, Any]]) -> str:
     lines = [f"  {'':34s} " + " ".join(f"{n:>10s}" for n in names)]
     lines.append(f"  {'verdict':34s} " + " ".join(f"{'PASS' if r['success'] else 'FAIL':>10s}" for r in records))
     lines.append(f"  {'episode':34s} " + " ".join(f"{r['status']:>10s}" for r in records))
+    lines.append(f"  {'margin':34s} " + " ".join(f"{r['margin']:>+10.3f}" for r in records))
     for key, label, unit in ROWS:
         vals = " ".join(f"{fmt(r['metrics'].get(key)):>10s}" for r in records)
         lines.append(f"  {label + ' [' + unit + ']':34s} {vals}")

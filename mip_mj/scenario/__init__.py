@@ -13,6 +13,7 @@ from mip_mj.scenario.schema import (
     PARAM_NAMES,
     Actuator,
     ControllerSpec,
+    Design,
     Disturbance,
     Initial,
     Logging,
@@ -29,7 +30,7 @@ from mip_mj.scenario.schema import (
 )
 
 __all__ = [
-    "PARAM_NAMES", "Actuator", "ControllerSpec", "Disturbance", "Initial", "ListShipped", "Logging", "Randomize",
-    "Reference", "Robot", "Scenario", "ScenarioError", "SensorNoise", "Sim", "Step", "Success", "Sweep",
+    "PARAM_NAMES", "Actuator", "ControllerSpec", "Design", "Disturbance", "Initial", "ListShipped", "Logging",
+    "Randomize", "Reference", "Robot", "Scenario", "ScenarioError", "SensorNoise", "Sim", "Step", "Success", "Sweep",
     "apply_override", "describe_shipped", "load", "locate", "parse_value", "validate",
 ]

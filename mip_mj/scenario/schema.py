@@ -66,9 +66,21 @@ class Sim(_Strict):
         return self
 
 
+class Design(_Strict):
+    """The model a controller is designed on, stated apart from the robot it runs on:
+    Table 1 with ``params`` overridden, then multiplied by ``scale`` (as in ``robot``)."""
+
+    params: dict[Literal[PARAM_NAMES], PositiveFloat] = {}  # type: ignore[valid-type]
+    scale: dict[Literal[PARAM_NAMES], PositiveFloat] = {}  # type: ignore[valid-type]
+
+    def model_params(self) -> MipParams:
+        return MipParams(**self.params).scaled(self.scale)
+
+
 class ControllerSpec(_Strict):
     name: str = "h2smc"  # registry name, or "package.module:Class"
     params: dict[str, Any] = {}
+    design: Design | None = None  # None: designed on the robot's params and scale, before randomization
 
 
 class Step(_Strict):
@@ -141,6 +153,11 @@ class Success(_Strict):
     max_final_position_error: PositiveFloat | None = 0.05  # m, |x - x_ref| at the end
     max_settling_time: PositiveFloat | None = None  # s, position and pendulum
     fall_angle: PositiveFloat = 1.0  # rad: |φ| beyond this ends the episode as a fall
+    # N·m/s, total variation of the applied torques per second from the event (metric
+    # ``chattering``): a limit cycle fails. Measured: the nominal robot under the 1 N·m pulse
+    # 0.5, ±25 % draws that hold 0.3–3; sampled-data limit cycles 262–592 (the torque
+    # flipping sign every step). 10 sits ~1.3 decades from both. None: no limit.
+    max_chattering: PositiveFloat | None = 10.0
 
 
 class Logging(_Strict):
@@ -161,6 +178,8 @@ class Sweep(_Strict):
     min_success_rate: Annotated[float, Field(ge=0, le=1)] = 1.0
     max_p95_abs_phi_deg: PositiveFloat | None = None
     max_p95_settling_time: PositiveFloat | None = None
+    max_p95_chattering: PositiveFloat | None = None  # N·m/s, p95 of the episodes' chattering
+    min_margin: float | None = None  # the smallest episode margin (mip_mj.outcome) must reach this
     keep_worst: Annotated[int, Field(ge=0)] = 3
 
 
@@ -197,11 +216,21 @@ class Scenario(_Strict):
             self.base_params()
         except ValueError as e:
             raise ValueError(f"robot: {e}") from None
+        try:
+            self.design_params()
+        except ValueError as e:
+            raise ValueError(f"controller.design: {e}") from None
         return self
 
     def base_params(self) -> MipParams:
         """Table 1 with the scenario's overrides and scaling (before any randomization)."""
         return MipParams(**self.robot.params).scaled(self.robot.scale)
+
+    def design_params(self) -> MipParams:
+        """The parameters the controller is designed on: ``controller.design``, else
+        :meth:`base_params` (a controller never knows a randomized draw)."""
+        design = self.controller.design
+        return self.base_params() if design is None else design.model_params()
 
     def model_path(self) -> Path | None:
         if self.robot.model is None:

@@ -6,7 +6,8 @@ One module a job:
 ``task``        one episode → its results row
 ``executors``   local worker processes, Ray
 ``results``     the output folder: sweep.json, episodes.jsonl, results.csv, summary.json; resume
-``statistics``  percentiles, settling time, the verdict, the worst episodes
+``statistics``  percentiles, settling time, the verdict, the worst episodes (smallest margin)
+``standalone``  one episode written out as a scenario that reproduces it
 ``figures``     the PNG figures
 ``command``     the command: arguments, progress, orchestration, summary text, worst-episode logs
 """
@@ -16,11 +17,13 @@ from mip_mj.sweep.designs import Factors, design, episode_scenario, episode_seed
 from mip_mj.sweep.executors import run_local, run_ray
 from mip_mj.sweep.figures import write_figures
 from mip_mj.sweep.results import COLUMNS, METRIC_KEYS, prepare_out, write_csv
-from mip_mj.sweep.statistics import percentile, settle, summarize, worst
+from mip_mj.sweep.standalone import scenario_yaml, standalone_scenario, write_scenario
+from mip_mj.sweep.statistics import margin, percentile, settle, summarize, worst
 from mip_mj.sweep.task import Task, run_episode
 
 __all__ = [
     "COLUMNS", "METRIC_KEYS", "Factors", "Plan", "Progress", "Task", "design", "episode_scenario", "episode_seeds",
-    "log_worst", "main", "parse_args", "percentile", "prepare_out", "run_episode", "run_local", "run_ray", "settle",
-    "summarize", "summary_text", "worst", "write_csv", "write_figures",
+    "log_worst", "main", "margin", "parse_args", "percentile", "prepare_out", "run_episode", "run_local", "run_ray",
+    "scenario_yaml", "settle", "standalone_scenario", "summarize", "summary_text", "worst", "write_csv",
+    "write_figures", "write_scenario",
 ]

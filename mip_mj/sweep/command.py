@@ -7,9 +7,11 @@ results do not depend on the number of workers or the order they finish in. With
 with the sweep's ±fraction randomization.
 
 Writes in ``--out``: ``results.csv`` (one row per episode), ``summary.json``, PNG figures,
-``worst/`` (MCAP + .rrd of the worst episodes), and ``episodes.jsonl`` (progress, for
-``--resume``). Exit code 0 when the thresholds hold, 1 when not, 2 for bad input, 130 when
-interrupted (finished episodes are kept).
+``worst/`` (MCAP + .rrd of the worst episodes (smallest margin), and each as a standalone
+scenario ``.yaml``), and ``episodes.jsonl`` (progress, for ``--resume``).
+``--write-scenario INDEX`` runs nothing: it prints episode INDEX of this sweep (same -n,
+--seed, --set) as a standalone scenario, for ``python -m mip_mj.run``. Exit code 0 when the
+thresholds hold, 1 when not, 2 for bad input, 130 when interrupted (finished episodes are kept).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
 from mip_mj.sweep.executors import run_local, run_ray
 from mip_mj.sweep.figures import write_figures
 from mip_mj.sweep.results import journaled, prepare_out, write_csv, write_summary
+from mip_mj.sweep.standalone import scenario_yaml, standalone_scenario, write_scenario
 from mip_mj.sweep.statistics import summarize, worst
 from mip_mj.sweep.task import Task
 
@@ -68,6 +71,8 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     p.add_argument("--resume", action="store_true", help="continue a sweep in --out")
+    p.add_argument("--write-scenario", type=int, metavar="INDEX",
+                   help="print episode INDEX as a standalone scenario (YAML) and exit; runs nothing")
     return p.parse_args(argv)
 
 
@@ -89,14 +94,20 @@ class Plan:
         return [(i, seeds[i], factors[i]) for i in range(self.n) if i not in self.done]
 
 
-def plan(args: argparse.Namespace) -> Plan:
-    """Load the scenario and prepare the output folder (ScenarioError: bad input)."""
+def settings(args: argparse.Namespace) -> tuple[Scenario, Sweep, int, int]:
+    """The scenario, its sweep settings, the master seed and the number of episodes."""
     sc = scenario_mod.load(args.scenario, args.set)
     sweep = sc.sweep or Sweep()
     master = sc.seed if args.seed is None else args.seed
     n = sweep.episodes if args.n is None else args.n
     if n < 1 or master < 0 or args.workers < 1:
         raise ScenarioError("-n and --workers must be >= 1 and --seed >= 0")
+    return sc, sweep, master, n
+
+
+def plan(args: argparse.Namespace) -> Plan:
+    """Load the scenario and prepare the output folder (ScenarioError: bad input)."""
+    sc, sweep, master, n = settings(args)
     out = Path(args.out or Path("sweeps") / f"{sc.name}_{master}")
     config = {"scenario": sc.model_dump(mode="json"), "master_seed": master, "episodes": n}
     return Plan(sc, sweep, master, n, out, prepare_out(out, config, args.resume))
@@ -136,9 +147,23 @@ def write_results(p: Plan, args: argparse.Namespace, rows: list[dict[str, Any]],
     return summary
 
 
+def episode_yaml(args: argparse.Namespace, index: int) -> str:
+    """``--write-scenario INDEX``: that episode of the sweep as a standalone scenario."""
+    sc, sweep, master, n = settings(args)
+    if not 0 <= index < n:
+        raise ScenarioError(f"--write-scenario {index}: no such episode (0 to {n - 1})")
+    seed, factors = episode_seeds(master, n)[index], design(sweep, master, n)[index]
+    doc = standalone_scenario(sc, sweep, seed, factors, f"{sc.name}_episode{index}")
+    return scenario_yaml(doc, f"episode {index} of: mip-mj sweep {sc.source} -n {n} --seed {master}"
+                              f"{''.join(' --set ' + a for a in args.set)}")
+
+
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.sweep") -> int:
     args = parse_args(argv, prog)
     try:
+        if args.write_scenario is not None:
+            print(episode_yaml(args, args.write_scenario), end="")
+            return 0
         p = plan(args)
         tasks = p.tasks()
         started = time.perf_counter()
@@ -156,7 +181,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.sweep") ->
 
 def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: int, n: int,
               folder: Path) -> list[str]:
-    """Re-run the worst episodes with MCAP and Rerun logging (deterministic: same rows)."""
+    """Re-run the worst episodes with MCAP and Rerun logging (deterministic: same rows), and
+    write each as a standalone scenario beside its logs."""
     files: list[str] = []
     factors = design(sweep, master, n)
     for r in worst(rows, sweep.keep_worst):
@@ -167,6 +193,10 @@ def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: in
         ep = ep.model_copy(update={"name": f"{sc.name}_episode{i}"})
         _, _, record = run_logged(ep, folder, mcap=True, rerun=True, params=params)
         files += [f for f in record["files"] if f.endswith((".mcap", ".rrd"))]
+        doc = standalone_scenario(sc, sweep, r["seed"], factors[i], ep.name)
+        path = folder / f"{ep.name}.yaml"
+        if not path.exists():
+            files.append(str(write_scenario(path, doc, f"episode {i} of the sweep in {folder.parent}")))
     return files
 
 
@@ -183,13 +213,15 @@ def summary_text(s: dict[str, Any], out: Path) -> str:
     lines += [f"  max |φ| p50 / p95 / max     {f(s['p50_abs_phi_deg'])} / {f(s['p95_abs_phi_deg'])} / "
               f"{f(s['max_abs_phi_deg'])} deg",
               f"  settling time p50 / p95     {f(s['p50_settling_time'])} / {f(s['p95_settling_time'])} s",
+              f"  chattering p95              {f(s['p95_chattering'])} N·m/s; limit cycles {s['limit_cycles']}",
+              f"  smallest margin             {f(s['min_margin'])}",
               f"  cost                        {f(s['mean_episode_wall_s'])} s per episode for "
               f"{s['simulated_s_per_episode']:.1f} s simulated; {s['wall_s']:.1f} s wall with "
               f"{s['workers'] if s['executor'] == 'local' else 'ray'} worker(s)",
               "worst episodes:"]
     for w in s["worst"]:
         p = "  ".join(f"{k}={w[k]:.4g}" for k in TABLE1 if w.get(k) is not None)
-        lines.append(f"  #{w['index']} seed {w['seed']} {'ok' if w['success'] else 'FAIL'} "
+        lines.append(f"  #{w['index']} seed {w['seed']} {'ok' if w['success'] else 'FAIL'} margin {w['margin']:+.3f} "
                      f"max|φ|={f(w['max_abs_phi_deg'])}°  {p}  {w['reason']}")
     extra = ", figures, worst/" if s.get("figures") else ""
     lines.append(f"wrote      {out}/results.csv, summary.json{extra}")

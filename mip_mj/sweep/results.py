@@ -24,7 +24,8 @@ from mip_mj.params import TABLE1
 from mip_mj.scenario import ScenarioError
 
 METRIC_KEYS = tuple(response_metrics(np.array([0.0, 1.0]), np.zeros(2), np.zeros(2), np.zeros((2, 2)), 0.0, 0.0))
-COLUMNS = ("index", "seed", *TABLE1, "success", "status", "reason", *METRIC_KEYS)
+#: ``margin``: the episode's robustness margin (:mod:`mip_mj.outcome`), after its verdict.
+COLUMNS = ("index", "seed", *TABLE1, "success", "status", "reason", "margin", *METRIC_KEYS)
 
 
 def _csv_value(v: Any) -> str:

@@ -1,6 +1,11 @@
 """Sweep statistics: percentiles, settling time, the verdict against the thresholds, and
-which episodes were worst. Angles in degrees, times in seconds; an episode that never
-settles has a settling time of None, counted as +inf."""
+which episodes were worst (smallest robustness margin, :mod:`mip_mj.outcome`). Angles in
+degrees, times in seconds, chattering in N·m/s; an episode that never settles has a settling
+time of None, counted as +inf.
+
+Thresholds (``Sweep``): ``min_success_rate`` (per-episode success, which includes the
+chattering / limit-cycle criterion ``success.max_chattering``), ``max_p95_abs_phi_deg``,
+``max_p95_settling_time``, ``max_p95_chattering`` and ``min_margin`` (the smallest margin)."""
 
 from __future__ import annotations
 
@@ -11,6 +16,9 @@ import numpy as np
 
 from mip_mj.params import TABLE1
 from mip_mj.scenario import Sweep
+
+#: The keys of each worst episode in summary.json.
+WORST_KEYS = ("index", "seed", *TABLE1, "success", "margin", "reason", "max_abs_phi_deg", "chattering")
 
 
 def percentile(values: list[float | None], q: float) -> float | None:
@@ -38,6 +46,8 @@ def summarize(rows: list[dict[str, Any]], sweep: Sweep, n: int) -> dict[str, Any
     phi = [r.get("max_abs_phi_deg") for r in rows]
     ts = [settle(r) for r in rows]
     p95_phi, p95_ts = percentile(phi, 95), percentile(ts, 95)
+    p95_chat = percentile([r.get("chattering") for r in rows if r["status"] != "error"], 95)
+    min_margin = min((margin(r) for r in rows), default=None)
     checks = {"success_rate": (rate, sweep.min_success_rate, rate >= sweep.min_success_rate)}
     if sweep.max_p95_abs_phi_deg is not None:
         checks["p95_abs_phi_deg"] = (p95_phi, sweep.max_p95_abs_phi_deg,
@@ -45,6 +55,11 @@ def summarize(rows: list[dict[str, Any]], sweep: Sweep, n: int) -> dict[str, Any
     if sweep.max_p95_settling_time is not None:
         checks["p95_settling_time"] = (p95_ts, sweep.max_p95_settling_time,
                                        p95_ts is not None and p95_ts <= sweep.max_p95_settling_time)
+    if sweep.max_p95_chattering is not None:
+        checks["p95_chattering"] = (p95_chat, sweep.max_p95_chattering,
+                                    p95_chat is not None and p95_chat <= sweep.max_p95_chattering)
+    if sweep.min_margin is not None:
+        checks["min_margin"] = (min_margin, sweep.min_margin, min_margin is not None and min_margin >= sweep.min_margin)
     wall = [r["wall_s"] for r in rows if "wall_s" in r]
     return {
         "episodes": len(rows), "planned": n, "complete": len(rows) == n,
@@ -53,16 +68,22 @@ def summarize(rows: list[dict[str, Any]], sweep: Sweep, n: int) -> dict[str, Any
         "pass": all(p for _, _, p in checks.values()) and len(rows) == n,
         "p50_abs_phi_deg": percentile(phi, 50), "p95_abs_phi_deg": p95_phi, "max_abs_phi_deg": percentile(phi, 100),
         "p50_settling_time": percentile(ts, 50), "p95_settling_time": p95_ts,
-        "worst": [{k: r.get(k) for k in ("index", "seed", *TABLE1, "success", "reason", "max_abs_phi_deg")}
-                  for r in worst(rows, sweep.keep_worst)],
+        "p95_chattering": p95_chat,
+        "limit_cycles": sum(1 for r in rows if "limit cycle" in (r.get("reason") or "")),
+        "min_margin": min_margin,
+        "worst": [{k: r.get(k) for k in WORST_KEYS} for r in worst(rows, sweep.keep_worst)],
         "mean_episode_wall_s": float(np.mean(wall)) if wall else None,
     }
 
 
+def margin(row: dict[str, Any]) -> float:
+    """An episode's margin (every row has one; an episode that raised: ``ERROR_MARGIN``)."""
+    return float(row["margin"])
+
+
 def worst(rows: list[dict[str, Any]], k: int) -> list[dict[str, Any]]:
-    """Failures first, then the largest pendulum deviation, then the longest settling."""
+    """The ``k`` smallest margins (ties: the largest pendulum deviation, then the index)."""
     def key(r: dict[str, Any]) -> tuple:
-        ts = settle(r)
-        return (r["success"], -(r.get("max_abs_phi_deg") or math.inf), -(math.inf if ts is None else ts))
+        return (margin(r), -(r.get("max_abs_phi_deg") or math.inf), r["index"])
 
     return sorted(rows, key=key)[:k]

@@ -1,9 +1,10 @@
 """One sweep task, (index, seed, factors), run → its results row.
 
 A row is a flat dict, as written to ``episodes.jsonl`` and ``results.csv``: ``index``, ``seed``,
-the parameter set (SI units, Table 1's names), ``success``, ``status``, ``reason``, the response
-metrics (``mip_mj.metrics``) and ``wall_s`` (the episode's wall-clock cost, s). A task is a pure
-function of the scenario and its (index, seed, factors), so any executor gives the same rows.
+the parameter set (SI units, Table 1's names), ``success``, ``status``, ``reason``, ``margin``
+(:mod:`mip_mj.outcome`; an episode that raised: ``ERROR_MARGIN``), the response metrics
+(``mip_mj.metrics``) and ``wall_s`` (the episode's wall-clock cost, s). A task is a pure function
+of the scenario and its (index, seed, factors), so any executor gives the same rows.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import time
 from typing import Any
 
 from mip_mj.episode import simulate
-from mip_mj.outcome import evaluate
+from mip_mj.outcome import ERROR_MARGIN, evaluate
 from mip_mj.params import TABLE1
 from mip_mj.scenario import Scenario, Sweep
 from mip_mj.sweep.designs import Factors, episode_scenario
@@ -31,9 +32,9 @@ def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[s
     try:
         traj = simulate(ep, params, seed=seed)
         out = evaluate(ep, traj)
-        row.update(success=out.success, status=traj.status, reason="; ".join(out.failures))
+        row.update(success=out.success, status=traj.status, reason="; ".join(out.failures), margin=out.margin)
         row.update(out.metrics)
     except Exception as e:  # a crashing episode is a recorded failure, and the sweep goes on
-        row.update(success=False, status="error", reason=f"{type(e).__name__}: {e}")
+        row.update(success=False, status="error", reason=f"{type(e).__name__}: {e}", margin=ERROR_MARGIN)
     row["wall_s"] = time.perf_counter() - t0
     return row
