@@ -10,6 +10,7 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("mip_mj.run", "run one scenario, print its verdict, write its logs"),
     "sweep": ("mip_mj.sweep", "robustness sweep over parameter draws (local processes or Ray)"),
+    "falsify": ("mip_mj.falsify", "worst-case search of the parameter box for the smallest robustness margin"),
     "replay": ("mip_mj.replay", "open a logged episode (.mcap or .rrd) in the Rerun viewer"),
     "report": ("mip_mj.report", "recompute the paper's figures and tables"),
     "bench": ("mip_mj.bench", "time the simulation loop against bare mj_step"),

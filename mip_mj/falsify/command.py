@@ -1,0 +1,100 @@
+"""``python -m mip_mj.falsify SCENARIO`` (or ``mip-mj falsify``): search the scenario's ±X % box
+for the robot with the smallest robustness margin (differential evolution, :mod:`.search`).
+
+The box is the scenario's ``sweep`` section's fraction and names, else ``robot.randomize``'s;
+every episode uses the scenario's seed (``--set seed=N`` to change it), ``--seed`` seeds the
+optimizer. Writes in ``--out``: ``evaluations.csv``, ``convergence.png``, ``worst.yaml`` (run
+it with ``python -m mip_mj.run worst.yaml``) and ``search.json``. Exit code 1 when a failing
+robot was found, 0 when none within the budget, 2 for bad input, 130 when interrupted (the
+evaluated episodes are kept and written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from mip_mj import scenario as scenario_mod
+from mip_mj.falsify.outputs import write_outputs
+from mip_mj.falsify.search import Search, box_of, search
+from mip_mj.params import TABLE1
+from mip_mj.scenario import ScenarioError
+from mip_mj.sweep import Progress, run_local, run_ray
+
+
+def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", help="scenario YAML file, or a shipped scenario's name (--list)")
+    p.add_argument("--list", action=scenario_mod.ListShipped)
+    p.add_argument("--budget", type=int, default=120, help="episodes to evaluate at most (default 120)")
+    p.add_argument("--seed", type=int, help="optimizer seed (default: the scenario's seed)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes")
+    p.add_argument("--executor", choices=("local", "ray"), default="local")
+    p.add_argument("--ray-address", help="an existing Ray cluster (default: a local Ray runtime)")
+    p.add_argument("--out", help="output folder (default: falsify/<scenario>_<seed>)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    return p.parse_args(argv)
+
+
+def summary_text(result: Search, files: list[Path], wall_s: float) -> str:
+    """The terminal summary: what was searched, the first failure, the worst robot."""
+    box = result.box
+    lines = [f"search     differential evolution on ±{100 * box.fraction:g} % of {', '.join(box.names)}; "
+             f"budget {result.budget}, seed {result.seed}",
+             f"evaluated  {len(result.rows)} episodes in {result.generations} generation(s), {wall_s:.1f} s "
+             f"(stopped: {result.stopped})"]
+    first, w = result.first_failure, result.worst
+    if first is not None:
+        lines.append(f"first failure at episode {first['index'] + 1}: margin {first['margin']:+.3f}  {first['reason']}")
+    if w is not None:
+        f = result.factors[w["index"]]
+        lines.append(f"worst      episode {w['index'] + 1}, margin {w['margin']:+.4f}  {w['reason'] or 'holds'}")
+        lines.append("  robot    " + "  ".join(f"{k}={w[k]:.4g} (×{f[k]:.3f})" if k in f else f"{k}={w[k]:.4g}"
+                                             for k in TABLE1))
+    smallest = f" (smallest margin {w['margin']:+.4f})" if w else ""
+    verdict = ("FAIL: a failing robot found" if result.found_failure
+               else "PASS: no failing robot within the budget" + smallest)
+    lines.append(f"verdict    {verdict}")
+    lines += [f"wrote      {p}" for p in files]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") -> int:
+    args = parse_args(argv, prog)
+    try:
+        sc = scenario_mod.load(args.scenario, args.set)
+        box = box_of(sc)
+        seed = sc.seed if args.seed is None else args.seed
+        if args.budget < 1 or args.workers < 1 or seed < 0:
+            raise ScenarioError("--budget and --workers must be >= 1 and --seed >= 0")
+        if args.executor == "ray":
+            list(run_ray(sc, [], args.ray_address))  # raises ScenarioError when Ray is missing; starts it
+        out = Path(args.out or Path("falsify") / f"{sc.name}_{seed}")
+        if (out / "evaluations.csv").exists() or (out / "worst.yaml").exists():
+            raise ScenarioError(f"{out} already holds a search; choose another --out")
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+
+    def run_tasks(tasks):
+        return run_ray(sc, tasks, args.ray_address) if args.executor == "ray" else run_local(sc, tasks, args.workers)
+
+    progress = Progress(args.budget, 0)
+    started = time.perf_counter()
+    try:
+        result = search(sc, box, args.budget, seed, run_tasks, on_row=lambda _: progress.update())
+    finally:
+        progress.close()
+    wall = time.perf_counter() - started
+    workers = "ray" if args.executor == "ray" else str(args.workers)
+    files = write_outputs(sc, result, out, wall, workers)
+    print(summary_text(result, files, wall))
+    if result.stopped == "interrupted":
+        print(f"interrupted: {len(result.rows)}/{args.budget} episodes kept in {out}", file=sys.stderr)
+        return 130
+    return 1 if result.found_failure else 0

@@ -1,0 +1,84 @@
+"""A worst-case search's files: ``evaluations.csv`` (one row per episode, the columns of a
+sweep's results.csv), ``convergence.png``, ``worst.yaml`` (a standalone scenario of the worst
+episode, for ``python -m mip_mj.run``) and ``search.json`` (settings and result)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mip_mj.falsify.search import Search
+from mip_mj.params import TABLE1
+from mip_mj.scenario import Scenario, Sweep
+from mip_mj.sweep import standalone_scenario, write_csv, write_scenario
+from mip_mj.sweep.results import write_summary
+from mip_mj.sweep.statistics import margin
+
+
+def convergence_figure(result: Search, path: Path, title: str) -> Path:
+    """Each episode's margin and the smallest so far, over the episodes evaluated."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = sorted(result.rows, key=lambda r: r["index"])
+    n = np.arange(1, len(rows) + 1)
+    m = np.array([margin(r) for r in rows])
+    ok = np.array([bool(r["success"]) for r in rows])
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    ax.scatter(n[ok], m[ok], s=10, c="tab:green", label="episode holds")
+    ax.scatter(n[~ok], m[~ok], s=14, c="tab:red", marker="x", label="episode fails")
+    ax.step(n, np.minimum.accumulate(m), where="post", c="k", label="smallest margin so far")
+    ax.axhline(0.0, c="0.5", lw=0.8, ls="--")
+    ax.set(xlabel="episodes evaluated [count]", ylabel="robustness margin [1] (< 0 fails, ≤ −1 falls)",
+           title=title)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def worst_scenario(sc: Scenario, result: Search, out: Path) -> Path | None:
+    """``worst.yaml``: the worst episode as a scenario that reproduces it."""
+    w = result.worst
+    if w is None or w["status"] == "error":
+        return None
+    doc = standalone_scenario(sc, sc.sweep or Sweep(), w["seed"], result.factors[w["index"]], f"{sc.name}_worst")
+    return write_scenario(out / "worst.yaml", doc,
+                          f"the worst robot of a worst-case search of {sc.source} (episode {w['index']}, margin "
+                          f"{w['margin']:+.4f}); reproduce it: python -m mip_mj.run worst.yaml")
+
+
+def record(sc: Scenario, result: Search, wall_s: float, workers: str) -> dict[str, Any]:
+    """``search.json``: what was searched, how, and what was found."""
+    w, first = result.worst, result.first_failure
+    return {
+        "scenario": sc.name, "source": sc.source, "optimizer": "scipy.optimize.differential_evolution",
+        "names": list(result.box.names), "fraction": result.box.fraction, "budget": result.budget,
+        "seed": result.seed, "episode_seed": sc.seed, "evaluated": len(result.rows),
+        "generations": result.generations, "stopped": result.stopped, "found_failure": result.found_failure,
+        "first_failure_episode": None if first is None else first["index"] + 1,
+        "worst": None if w is None else {
+            "index": w["index"], "margin": w["margin"], "success": w["success"], "reason": w["reason"],
+            "factors": result.factors[w["index"]], "params": {k: w[k] for k in TABLE1}},
+        "wall_s": wall_s, "workers": workers,
+    }
+
+
+def write_outputs(sc: Scenario, result: Search, out: Path, wall_s: float, workers: str) -> list[Path]:
+    """Every file of the search into ``out``; returns their paths."""
+    files = [out / "evaluations.csv"]
+    write_csv(files[0], sorted(result.rows, key=lambda r: r["index"]))
+    if result.rows:
+        files.append(convergence_figure(result, out / "convergence.png",
+                                        f"{sc.name}: differential evolution, ±{100 * result.box.fraction:g} %"))
+    path = worst_scenario(sc, result, out)
+    if path is not None:
+        files.append(path)
+    files.append(out / "search.json")
+    write_summary(files[-1], record(sc, result, wall_s, workers))
+    return files
