@@ -53,3 +53,23 @@ def test_response_metrics_position_step_and_pendulum():
     assert m["phi_max_deg"] == pytest.approx(math.degrees(0.05 * 0.2 / math.e), rel=1e-4)
     assert m["phi_min_deg"] == 0.0
     assert m["phi_rise_time"] is not None and 0 < m["phi_rise_time"] < 0.2
+
+
+def test_metrics_cover_the_window_from_the_event():
+    """Before t0 = 5 s: a 0.3 rad tilt and torques flipping ±2 N·m every sample; from t0: a
+    known 0.02 rad bump and a constant 0.5 N·m with one 0.2 N·m step at t = 8 s."""
+    tt = np.round(np.arange(0, 10.0005, 0.001), 9)
+    t0 = 5.0
+    before = tt < t0
+    phi = np.where(before, 0.3, 0.02 * np.sin(np.pi * (tt - t0) / 5.0))
+    flip = np.where(np.arange(len(tt)) % 2 == 0, 2.0, -2.0)
+    T = np.where(before, flip, np.where(tt < 8.0, 0.5, 0.7))
+    u = np.column_stack([T, np.zeros_like(tt)])
+    m = metrics.response_metrics(tt, np.zeros_like(tt), phi, u, 0.0, t0)
+    assert m["phi_max_deg"] == pytest.approx(math.degrees(0.02), rel=1e-6)
+    assert m["phi_min_deg"] == pytest.approx(0.0, abs=1e-12)
+    assert m["max_abs_phi_deg"] == pytest.approx(math.degrees(0.3))  # whole episode, as labelled
+    assert "max_abs_phi_deg" in metrics.WHOLE_EPISODE
+    assert m["peak_torque"] == pytest.approx(0.7)
+    assert m["chattering"] == pytest.approx(0.2 / 5.0)  # one 0.2 N·m step over the 5 s window
+    assert m["effort"] == pytest.approx(3.0 * 0.25 + 2.0 * 0.49, rel=1e-3)

@@ -140,3 +140,43 @@ def test_design_episodes_keep_the_controller_on_the_nominal_model():
     ep, params = sweep.episode_scenario(sc, Sweep(method="corners"), 5, factors)
     assert params.M_b == pytest.approx(1.25 * sc.base_params().M_b)
     assert np.allclose(make_controller(ep).K, make_controller(sc).K)
+
+
+def test_a_written_episode_reproduces_its_row_exactly(serial, tmp_path, capsys):
+    """--write-scenario: robot.params = the draw, randomize null, the design stated, the seed
+    fixed; `run` on it gives the row's metrics and margin bit for bit."""
+    rows = _rows(serial[1] / "results.csv")
+    assert sweep.main([SCENARIO, "-n", "4", "--write-scenario", "2", *SHORT]) == 0
+    path = tmp_path / "episode2.yaml"
+    path.write_text(capsys.readouterr().out)
+    sc = load(path)
+    assert sc.robot.randomize is None and sc.sweep is None and sc.seed == int(rows[2]["seed"])
+    assert sc.design_params() == load(SCENARIO).base_params()
+    rc = run.main([str(path), "--json", "--no-mcap", "--no-rerun", "--out", str(tmp_path)])
+    rec = json.loads(capsys.readouterr().out)
+    assert rc == (0 if rows[2]["success"] == "True" else 1)
+    assert all(rec["params"][k] == float(rows[2][k]) for k in TABLE1)
+    assert rec["margin"] == float(rows[2]["margin"])
+    for k in sweep.METRIC_KEYS:
+        assert rec["metrics"][k] == (None if rows[2][k] == "" else float(rows[2][k])), k
+    assert sweep.main([SCENARIO, "-n", "4", "--write-scenario", "4", *SHORT]) == 2  # no such episode
+
+
+def test_margins_rank_the_worst_episodes(serial):
+    rows = _rows(serial[1] / "results.csv")
+    summary = json.loads((serial[1] / "summary.json").read_text())
+    margins = [float(r["margin"]) for r in rows]
+    assert summary["min_margin"] == min(margins)
+    assert summary["worst"][0]["margin"] == min(margins)
+    assert all((float(r["margin"]) >= 0) == (r["success"] == "True") for r in rows)
+    assert len(list((serial[1] / "worst").glob("*.yaml"))) == 1  # the worst episode, as a scenario
+
+
+def test_the_margin_and_chattering_thresholds():
+    rows = [{"index": i, "seed": i, "success": m >= 0, "status": "ok", "margin": m, "chattering": c,
+             "max_abs_phi_deg": 1.0, "position_settling_time": 1.0, "phi_settling_time": 1.0, "reason": ""}
+            for i, (m, c) in enumerate([(0.5, 1.0), (0.2, 2.0), (0.9, 0.5)])]
+    s = sweep.summarize(rows, Sweep(min_margin=0.25, max_p95_chattering=3.0), 3)
+    assert s["thresholds"]["min_margin"] == {"value": 0.2, "limit": 0.25, "pass": False}
+    assert s["thresholds"]["p95_chattering"] == {"value": 2.0, "limit": 3.0, "pass": True}
+    assert not s["pass"] and [w["index"] for w in s["worst"]] == [1, 0, 2]

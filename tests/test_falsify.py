@@ -1,0 +1,99 @@
+"""Worst-case search: its outputs, exit codes, determinism across workers, Ctrl-C, and that
+worst.yaml reproduces the worst episode."""
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from mip_mj import falsify, run
+from mip_mj.falsify import command
+from mip_mj.params import TABLE1
+from mip_mj.scenario import load
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIO = str(ROOT / "scenarios" / "robustness.yaml")
+#: 5 s episodes (0.5 s after the pulse starts); the position is still away when they end.
+SHORT = ["--set", "sim.duration=5.0", "--set", "success.max_final_position_error=null"]
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def searched(tmp_path_factory):
+    out = tmp_path_factory.mktemp("falsify") / "s1"
+    rc = falsify.main([SCENARIO, "--budget", "20", "--seed", "3", "--workers", "1", "--out", str(out), *SHORT])
+    return rc, out
+
+
+def test_falsify_writes_its_files_and_exit_code(searched):
+    rc, out = searched
+    rows = _rows(out / "evaluations.csv")
+    record = json.loads((out / "search.json").read_text())
+    # 16 robots a generation (2 × 8 parameters): the initial one, then 4 of the next
+    assert [int(r["index"]) for r in rows] == list(range(20)) and record["evaluated"] == 20
+    assert record["generations"] == 2 and record["stopped"] == "budget"
+    assert record["optimizer"] == "scipy.optimize.differential_evolution"
+    failed = [r for r in rows if r["success"] == "False"]
+    assert rc == (1 if failed else 0) and record["found_failure"] == bool(failed)
+    nominal = load(SCENARIO).base_params()
+    for r in rows:  # inside the box
+        assert all(abs(float(r[k]) / getattr(nominal, k) - 1) <= 0.25 + 1e-12 for k in TABLE1)
+    assert record["worst"]["margin"] == min(float(r["margin"]) for r in rows)
+    assert (out / "convergence.png").stat().st_size > 0
+
+
+def test_worst_yaml_reproduces_the_worst_episode(searched, tmp_path, capsys):
+    out = searched[1]
+    record = json.loads((out / "search.json").read_text())
+    row = _rows(out / "evaluations.csv")[record["worst"]["index"]]
+    rc = run.main([str(out / "worst.yaml"), "--json", "--no-mcap", "--no-rerun", "--out", str(tmp_path)])
+    rec = json.loads(capsys.readouterr().out)
+    assert rc == (0 if row["success"] == "True" else 1)
+    assert rec["margin"] == float(row["margin"]) and rec["margin"] == record["worst"]["margin"]
+    assert all(rec["params"][k] == float(row[k]) for k in TABLE1)
+    assert rec["metrics"]["chattering"] == float(row["chattering"])
+
+
+def test_workers_do_not_change_the_search(searched, tmp_path):
+    out = tmp_path / "s2"
+    falsify.main([SCENARIO, "--budget", "20", "--seed", "3", "--workers", "2", "--out", str(out), *SHORT])
+    assert (out / "evaluations.csv").read_text() == (searched[1] / "evaluations.csv").read_text()
+    assert (out / "worst.yaml").read_text() == (searched[1] / "worst.yaml").read_text()
+
+
+def test_no_failure_within_the_budget_exits_0(tmp_path):
+    # ±1 % around the nominal robot: the design holds everywhere in it
+    rc = falsify.main([SCENARIO, "--budget", "3", "--workers", "1", "--out", str(tmp_path / "ok"), *SHORT,
+                       "--set", "sweep.fraction=0.01"])
+    record = json.loads((tmp_path / "ok" / "search.json").read_text())
+    assert rc == 0 and not record["found_failure"] and record["worst"]["margin"] > 0
+
+
+def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
+    assert falsify.main(["nominal", "--out", str(tmp_path / "a")]) == 2  # no box: no sweep, no randomize
+    assert "no box to search" in capsys.readouterr().err
+    assert falsify.main([SCENARIO, "--budget", "0", "--out", str(tmp_path / "b")]) == 2
+    assert falsify.main([SCENARIO, "--set", "sweep.fraction=0", "--out", str(tmp_path / "c")]) == 2
+    assert not any((tmp_path / d).exists() for d in "abc")
+
+
+def test_ctrl_c_keeps_what_was_evaluated(tmp_path, monkeypatch):
+    real = command.run_local
+
+    def interrupted_after_two(sc, tasks, workers):
+        for i, row in enumerate(real(sc, tasks, 1)):
+            if i == 2:
+                raise KeyboardInterrupt
+            yield row
+
+    monkeypatch.setattr(command, "run_local", interrupted_after_two)
+    out = tmp_path / "i"
+    assert falsify.main([SCENARIO, "--budget", "10", "--workers", "1", "--out", str(out), *SHORT]) == 130
+    assert len(_rows(out / "evaluations.csv")) == 2
+    assert json.loads((out / "search.json").read_text())["stopped"] == "interrupted"
+    assert (out / "worst.yaml").exists()
