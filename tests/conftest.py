@@ -1,10 +1,15 @@
 import contextlib
+import csv
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mip_mj import controllers
 from mip_mj.params import NOMINAL
+
+#: The shipped robustness scenario (the sweep's), by path.
+ROBUSTNESS = str(Path(__file__).resolve().parent.parent / "scenarios" / "robustness.yaml")
 
 #: A few ±25 % draws used across the physics tests.
 DRAW_SEEDS = (1, 2, 3)
@@ -30,3 +35,9 @@ def registered(classes):
     finally:
         for name in classes:
             controllers.unregister(name)
+
+
+def csv_rows(path):
+    """A CSV file's rows as dicts of strings (results.csv, evaluations.csv)."""
+    with open(path) as f:
+        return list(csv.DictReader(f))

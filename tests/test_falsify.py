@@ -1,26 +1,19 @@
 """Worst-case search: its outputs, exit codes, determinism across workers, Ctrl-C, and that
 worst.yaml reproduces the worst episode."""
 
-import csv
 import json
-from pathlib import Path
 
 import pytest
+from conftest import ROBUSTNESS as SCENARIO
+from conftest import csv_rows
 
 from mip_mj import falsify, run
 from mip_mj.falsify import command
 from mip_mj.params import TABLE1
 from mip_mj.scenario import load
 
-ROOT = Path(__file__).resolve().parent.parent
-SCENARIO = str(ROOT / "scenarios" / "robustness.yaml")
 #: 5 s episodes (0.5 s after the pulse starts); the position is still away when they end.
 SHORT = ["--set", "sim.duration=5.0", "--set", "success.max_final_position_error=null"]
-
-
-def _rows(path):
-    with open(path) as f:
-        return list(csv.DictReader(f))
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +25,7 @@ def searched(tmp_path_factory):
 
 def test_falsify_writes_its_files_and_exit_code(searched):
     rc, out = searched
-    rows = _rows(out / "evaluations.csv")
+    rows = csv_rows(out / "evaluations.csv")
     record = json.loads((out / "search.json").read_text())
     # 16 robots a generation (2 × 8 parameters): the initial one, then 4 of the next
     assert [int(r["index"]) for r in rows] == list(range(20)) and record["evaluated"] == 20
@@ -50,7 +43,7 @@ def test_falsify_writes_its_files_and_exit_code(searched):
 def test_worst_yaml_reproduces_the_worst_episode(searched, tmp_path, capsys):
     out = searched[1]
     record = json.loads((out / "search.json").read_text())
-    row = _rows(out / "evaluations.csv")[record["worst"]["index"]]
+    row = csv_rows(out / "evaluations.csv")[record["worst"]["index"]]
     rc = run.main([str(out / "worst.yaml"), "--json", "--no-mcap", "--no-rerun", "--out", str(tmp_path)])
     rec = json.loads(capsys.readouterr().out)
     assert rc == (0 if row["success"] == "True" else 1)
@@ -94,6 +87,6 @@ def test_ctrl_c_keeps_what_was_evaluated(tmp_path, monkeypatch):
     monkeypatch.setattr(command, "run_local", interrupted_after_two)
     out = tmp_path / "i"
     assert falsify.main([SCENARIO, "--budget", "10", "--workers", "1", "--out", str(out), *SHORT]) == 130
-    assert len(_rows(out / "evaluations.csv")) == 2
+    assert len(csv_rows(out / "evaluations.csv")) == 2
     assert json.loads((out / "search.json").read_text())["stopped"] == "interrupted"
     assert (out / "worst.yaml").exists()

@@ -2,10 +2,10 @@
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ROBUSTNESS
 
 from mip_mj import run
 from mip_mj.episode import make_controller
@@ -13,8 +13,6 @@ from mip_mj.outcome import bound_margin
 from mip_mj.params import NOMINAL, TABLE1
 from mip_mj.scenario import load
 
-ROOT = Path(__file__).resolve().parent.parent
-ROBUSTNESS = str(ROOT / "scenarios" / "robustness.yaml")
 LIMIT_CYCLE_SEED = 2855298535  # a ±25 % draw on which δ = 1e-3 at 1 kHz limit-cycles after the pulse
 QUIET = ["--json", "--no-mcap", "--no-rerun"]
 

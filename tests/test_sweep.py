@@ -1,12 +1,11 @@
 """Robustness sweeps: determinism across workers and executors, designs, resume, failures."""
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import registered
+from conftest import csv_rows, registered
 
 from mip_mj import controllers, run, sweep
 from mip_mj.params import TABLE1
@@ -15,11 +14,6 @@ from mip_mj.scenario import Sweep, load
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = str(ROOT / "scenarios" / "robustness.yaml")
 SHORT = ["--set", "sim.duration=5.5", "--set", "sweep.keep_worst=1"]
-
-
-def _rows(path):
-    with open(path) as f:
-        return list(csv.DictReader(f))
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +26,7 @@ def serial(tmp_path_factory):
 def test_sweep_writes_its_files(serial):
     rc, out = serial
     assert rc in (0, 1)
-    rows = _rows(out / "results.csv")
+    rows = csv_rows(out / "results.csv")
     assert [int(r["index"]) for r in rows] == [0, 1, 2, 3]
     assert set(TABLE1) | {"seed", "success", "reason", "phi_settling_time"} <= set(rows[0])
     summary = json.loads((out / "summary.json").read_text())
@@ -52,7 +46,7 @@ def test_workers_do_not_change_results(serial, tmp_path):
 
 
 def test_a_uniform_episode_is_the_run_command_with_its_seed(serial, tmp_path, capsys):
-    row = _rows(serial[1] / "results.csv")[2]
+    row = csv_rows(serial[1] / "results.csv")[2]
     rc = run.main([SCENARIO, "--seed", row["seed"], "--json", "--no-mcap", "--no-rerun", "--out", str(tmp_path),
                    "--set", "sim.duration=5.5"])
     rec = json.loads(capsys.readouterr().out)
@@ -89,7 +83,7 @@ def test_resume_continues_and_refuses_a_foreign_folder(serial, tmp_path):
     assert sweep.main([SCENARIO, "-n", "4", "--workers", "1", "--out", str(out), *SHORT]) == 2  # no --resume
     sweep.main([SCENARIO, "-n", "4", "--workers", "1", "--out", str(out), "--resume", *SHORT])
     strip = lambda rows: [{k: v for k, v in r.items()} for r in rows]  # noqa: E731
-    assert strip(_rows(out / "results.csv")) == strip(_rows(serial[1] / "results.csv"))
+    assert strip(csv_rows(out / "results.csv")) == strip(csv_rows(serial[1] / "results.csv"))
     assert sweep.main([SCENARIO, "-n", "5", "--out", str(out), "--resume", *SHORT]) == 2  # a different sweep
 
 
@@ -109,7 +103,7 @@ def _episode_that_raises(tmp_path):
     out = tmp_path / "e"
     rc = sweep.main([SCENARIO, "-n", "2", "--workers", "1", "--out", str(out), *SHORT,
                      "--set", "controller.name=test_raises", "--set", "controller.params={}"])
-    rows = _rows(out / "results.csv")
+    rows = csv_rows(out / "results.csv")
     assert rc == 1 and len(rows) == 2
     assert all(r["status"] == "error" and "boom" in r["reason"] and r["success"] == "False" for r in rows)
 
@@ -145,7 +139,7 @@ def test_design_episodes_keep_the_controller_on_the_nominal_model():
 def test_a_written_episode_reproduces_its_row_exactly(serial, tmp_path, capsys):
     """--write-scenario: robot.params = the draw, randomize null, the design stated, the seed
     fixed; `run` on it gives the row's metrics and margin bit for bit."""
-    rows = _rows(serial[1] / "results.csv")
+    rows = csv_rows(serial[1] / "results.csv")
     assert sweep.main([SCENARIO, "-n", "4", "--write-scenario", "2", *SHORT]) == 0
     path = tmp_path / "episode2.yaml"
     path.write_text(capsys.readouterr().out)
@@ -163,7 +157,7 @@ def test_a_written_episode_reproduces_its_row_exactly(serial, tmp_path, capsys):
 
 
 def test_margins_rank_the_worst_episodes(serial):
-    rows = _rows(serial[1] / "results.csv")
+    rows = csv_rows(serial[1] / "results.csv")
     summary = json.loads((serial[1] / "summary.json").read_text())
     margins = [float(r["margin"]) for r in rows]
     assert summary["min_margin"] == min(margins)
