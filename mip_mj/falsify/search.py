@@ -1,8 +1,8 @@
 """The worst-case search: differential evolution over the scenario's ±fraction box for the
 robot with the smallest robustness margin (:mod:`mip_mj.outcome`).
 
-A candidate is v ∈ [−1, 1]^k, the robot ``factors = 1 + fraction·v`` times the scenario's own
-parameters (exactly a sweep design's factors), run as a sweep task
+A candidate is v ∈ [−EDGE, EDGE]^k, clipped to [−1, 1]^k: the robot ``factors = 1 + fraction·v``
+times the scenario's own parameters (exactly a sweep design's factors), run as a sweep task
 (:func:`mip_mj.sweep.run_episode`) with the scenario's seed; its objective is the margin.
 Each generation is one batch of episodes handed to an executor (local processes, Ray); its rows
 are put back in candidate order, so the search depends on its seed only, not on the workers.
@@ -36,6 +36,11 @@ RunTasks = Callable[[list[Task]], Iterable[dict[str, Any]]]
 #: The population is POPSIZE × (number of varied parameters) robots per generation.
 POPSIZE = 2
 
+#: The optimizer searches [−EDGE, EDGE]^k and each coordinate is clipped to the box [−1, 1]:
+#: the box's faces and corners, where a parametric box's worst case often lies, get positive
+#: probability (a third of the initial coordinates sit on a face) instead of none.
+EDGE = 1.5
+
 
 @dataclass(frozen=True)
 class Box:
@@ -45,8 +50,8 @@ class Box:
     fraction: float
 
     def factors(self, v: np.ndarray) -> dict[str, float]:
-        """A point v ∈ [−1, 1]^k as factors (×the scenario's parameters)."""
-        return {n: 1.0 + self.fraction * float(x) for n, x in zip(self.names, v, strict=True)}
+        """A point v as factors (×the scenario's parameters), v clipped to [−1, 1]^k."""
+        return {n: 1.0 + self.fraction * float(min(max(x, -1.0), 1.0)) for n, x in zip(self.names, v, strict=True)}
 
 
 def box_of(sc: Scenario) -> Box:
@@ -123,7 +128,7 @@ def search(sc: Scenario, box: Box, budget: int, seed: int, run_tasks: RunTasks,
         return [margin(r) for r in sorted(finished, key=lambda r: r["index"])]
 
     try:
-        differential_evolution(lambda v: 0.0, [(-1.0, 1.0)] * k, workers=batch, updating="deferred",
+        differential_evolution(lambda v: 0.0, [(-EDGE, EDGE)] * k, workers=batch, updating="deferred",
                                popsize=POPSIZE, maxiter=budget, tol=0.0, polish=False, seed=seed,
                                init="latinhypercube")
         result.stopped = "converged"
