@@ -49,10 +49,11 @@ def summary_text(result: Search, files: list[Path], wall_s: float) -> str:
              f"(stopped: {result.stopped})"]
     first, w = result.first_failure, result.worst
     if first is not None:
-        lines.append(f"first failure at episode {first['index'] + 1}: margin {first['margin']:+.3f}  {first['reason']}")
+        lines.append(f"first failure after {first['index'] + 1} episode(s) (index {first['index']}): "
+                     f"margin {first['margin']:+.3f}  {first['reason']}")
     if w is not None:
         f = result.factors[w["index"]]
-        lines.append(f"worst      episode {w['index'] + 1}, margin {w['margin']:+.4f}  {w['reason'] or 'holds'}")
+        lines.append(f"worst      index {w['index']}, margin {w['margin']:+.4f}  {w['reason'] or 'holds'}")
         lines.append("  robot    " + "  ".join(f"{k}={w[k]:.4g} (×{f[k]:.3f})" if k in f else f"{k}={w[k]:.4g}"
                                              for k in TABLE1))
     smallest = f" (smallest margin {w['margin']:+.4f})" if w else ""

@@ -49,8 +49,8 @@ def worst_scenario(sc: Scenario, result: Search, out: Path) -> Path | None:
         return None
     doc = standalone_scenario(sc, sc.sweep or Sweep(), w["seed"], result.factors[w["index"]], f"{sc.name}_worst")
     return write_scenario(out / "worst.yaml", doc,
-                          f"the worst robot of a worst-case search of {sc.source} (episode {w['index']}, margin "
-                          f"{w['margin']:+.4f}); reproduce it: python -m mip_mj.run worst.yaml")
+                          f"the worst robot of a worst-case search of {sc.source} (index {w['index']} of "
+                          f"evaluations.csv, margin {w['margin']:+.4f}); reproduce it: python -m mip_mj.run worst.yaml")
 
 
 def record(sc: Scenario, result: Search, wall_s: float, workers: str) -> dict[str, Any]:
@@ -61,7 +61,7 @@ def record(sc: Scenario, result: Search, wall_s: float, workers: str) -> dict[st
         "names": list(result.box.names), "fraction": result.box.fraction, "budget": result.budget,
         "seed": result.seed, "episode_seed": sc.seed, "evaluated": len(result.rows),
         "generations": result.generations, "stopped": result.stopped, "found_failure": result.found_failure,
-        "first_failure_episode": None if first is None else first["index"] + 1,
+        "episodes_to_first_failure": None if first is None else first["index"] + 1,
         "worst": None if w is None else {
             "index": w["index"], "margin": w["margin"], "success": w["success"], "reason": w["reason"],
             "factors": result.factors[w["index"]], "params": {k: w[k] for k in TABLE1}},
