@@ -154,9 +154,9 @@ class Success(_Strict):
     max_settling_time: PositiveFloat | None = None  # s, position and pendulum
     fall_angle: PositiveFloat = 1.0  # rad: |φ| beyond this ends the episode as a fall
     # N·m/s, total variation of the applied torques per second from the event (metric
-    # ``chattering``): a limit cycle fails. Measured: the nominal robot under the 1 N·m pulse
-    # 0.5, ±25 % draws that hold 0.3–3; sampled-data limit cycles 262–592 (the torque
-    # flipping sign every step). 10 sits ~1.3 decades from both. None: no limit.
+    # ``chattering``): a limit cycle fails. Measured on robustness.yaml (δ = 1e-3, 1 kHz):
+    # nominal 0.51, ±25 % draws and corners that hold 0.28–1.38, sampled-data limit cycles
+    # (the torque flipping sign every step) 54–977, 419–977 on the corners. None: no limit.
     max_chattering: PositiveFloat | None = 10.0
 
 
