@@ -174,3 +174,14 @@ def test_the_margin_and_chattering_thresholds():
     assert s["thresholds"]["min_margin"] == {"value": 0.2, "limit": 0.25, "pass": False}
     assert s["thresholds"]["p95_chattering"] == {"value": 2.0, "limit": 3.0, "pass": True}
     assert not s["pass"] and [w["index"] for w in s["worst"]] == [1, 0, 2]
+
+
+def test_a_fall_that_chattered_counts_as_a_fall_not_a_limit_cycle():
+    base = {"seed": 0, "max_abs_phi_deg": 1.0, "position_settling_time": 1.0, "phi_settling_time": 1.0}
+    rows = [{**base, "index": 0, "success": False, "status": "fallen", "margin": -1.5, "chattering": 600.0,
+             "reason": "fallen: ...; limit cycle: chattering 600 N·m/s > 10 N·m/s"},
+            {**base, "index": 1, "success": False, "status": "ok", "margin": -0.98, "chattering": 500.0,
+             "reason": "limit cycle: chattering 500 N·m/s > 10 N·m/s"},
+            {**base, "index": 2, "success": True, "status": "ok", "margin": 0.9, "chattering": 0.5, "reason": ""}]
+    s = sweep.summarize(rows, Sweep(), 3)
+    assert (s["falls"], s["limit_cycles"], s["success_rate"]) == (1, 1, 1 / 3)
