@@ -1,12 +1,11 @@
 """Robustness sweeps: determinism across workers and executors, designs, resume, failures."""
 
-import csv
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import registered
+from conftest import csv_rows, registered
 
 from mip_mj import controllers, run, sweep
 from mip_mj.params import TABLE1
@@ -15,11 +14,6 @@ from mip_mj.scenario import Sweep, load
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = str(ROOT / "scenarios" / "robustness.yaml")
 SHORT = ["--set", "sim.duration=5.5", "--set", "sweep.keep_worst=1"]
-
-
-def _rows(path):
-    with open(path) as f:
-        return list(csv.DictReader(f))
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +26,7 @@ def serial(tmp_path_factory):
 def test_sweep_writes_its_files(serial):
     rc, out = serial
     assert rc in (0, 1)
-    rows = _rows(out / "results.csv")
+    rows = csv_rows(out / "results.csv")
     assert [int(r["index"]) for r in rows] == [0, 1, 2, 3]
     assert set(TABLE1) | {"seed", "success", "reason", "phi_settling_time"} <= set(rows[0])
     summary = json.loads((out / "summary.json").read_text())
@@ -52,7 +46,7 @@ def test_workers_do_not_change_results(serial, tmp_path):
 
 
 def test_a_uniform_episode_is_the_run_command_with_its_seed(serial, tmp_path, capsys):
-    row = _rows(serial[1] / "results.csv")[2]
+    row = csv_rows(serial[1] / "results.csv")[2]
     rc = run.main([SCENARIO, "--seed", row["seed"], "--json", "--no-mcap", "--no-rerun", "--out", str(tmp_path),
                    "--set", "sim.duration=5.5"])
     rec = json.loads(capsys.readouterr().out)
@@ -89,7 +83,7 @@ def test_resume_continues_and_refuses_a_foreign_folder(serial, tmp_path):
     assert sweep.main([SCENARIO, "-n", "4", "--workers", "1", "--out", str(out), *SHORT]) == 2  # no --resume
     sweep.main([SCENARIO, "-n", "4", "--workers", "1", "--out", str(out), "--resume", *SHORT])
     strip = lambda rows: [{k: v for k, v in r.items()} for r in rows]  # noqa: E731
-    assert strip(_rows(out / "results.csv")) == strip(_rows(serial[1] / "results.csv"))
+    assert strip(csv_rows(out / "results.csv")) == strip(csv_rows(serial[1] / "results.csv"))
     assert sweep.main([SCENARIO, "-n", "5", "--out", str(out), "--resume", *SHORT]) == 2  # a different sweep
 
 
@@ -109,7 +103,7 @@ def _episode_that_raises(tmp_path):
     out = tmp_path / "e"
     rc = sweep.main([SCENARIO, "-n", "2", "--workers", "1", "--out", str(out), *SHORT,
                      "--set", "controller.name=test_raises", "--set", "controller.params={}"])
-    rows = _rows(out / "results.csv")
+    rows = csv_rows(out / "results.csv")
     assert rc == 1 and len(rows) == 2
     assert all(r["status"] == "error" and "boom" in r["reason"] and r["success"] == "False" for r in rows)
 
@@ -140,3 +134,54 @@ def test_design_episodes_keep_the_controller_on_the_nominal_model():
     ep, params = sweep.episode_scenario(sc, Sweep(method="corners"), 5, factors)
     assert params.M_b == pytest.approx(1.25 * sc.base_params().M_b)
     assert np.allclose(make_controller(ep).K, make_controller(sc).K)
+
+
+def test_a_written_episode_reproduces_its_row_exactly(serial, tmp_path, capsys):
+    """--write-scenario: robot.params = the draw, randomize null, the design stated, the seed
+    fixed; `run` on it gives the row's metrics and margin bit for bit."""
+    rows = csv_rows(serial[1] / "results.csv")
+    assert sweep.main([SCENARIO, "-n", "4", "--write-scenario", "2", *SHORT]) == 0
+    path = tmp_path / "episode2.yaml"
+    path.write_text(capsys.readouterr().out)
+    sc = load(path)
+    assert sc.robot.randomize is None and sc.sweep is None and sc.seed == int(rows[2]["seed"])
+    assert sc.design_params() == load(SCENARIO).base_params()
+    rc = run.main([str(path), "--json", "--no-mcap", "--no-rerun", "--out", str(tmp_path)])
+    rec = json.loads(capsys.readouterr().out)
+    assert rc == (0 if rows[2]["success"] == "True" else 1)
+    assert all(rec["params"][k] == float(rows[2][k]) for k in TABLE1)
+    assert rec["margin"] == float(rows[2]["margin"])
+    for k in sweep.METRIC_KEYS:
+        assert rec["metrics"][k] == (None if rows[2][k] == "" else float(rows[2][k])), k
+    assert sweep.main([SCENARIO, "-n", "4", "--write-scenario", "4", *SHORT]) == 2  # no such episode
+
+
+def test_margins_rank_the_worst_episodes(serial):
+    rows = csv_rows(serial[1] / "results.csv")
+    summary = json.loads((serial[1] / "summary.json").read_text())
+    margins = [float(r["margin"]) for r in rows]
+    assert summary["min_margin"] == min(margins)
+    assert summary["worst"][0]["margin"] == min(margins)
+    assert all((float(r["margin"]) >= 0) == (r["success"] == "True") for r in rows)
+    assert len(list((serial[1] / "worst").glob("*.yaml"))) == 1  # the worst episode, as a scenario
+
+
+def test_the_margin_and_chattering_thresholds():
+    rows = [{"index": i, "seed": i, "success": m >= 0, "status": "ok", "margin": m, "chattering": c,
+             "max_abs_phi_deg": 1.0, "position_settling_time": 1.0, "phi_settling_time": 1.0, "reason": ""}
+            for i, (m, c) in enumerate([(0.5, 1.0), (0.2, 2.0), (0.9, 0.5)])]
+    s = sweep.summarize(rows, Sweep(min_margin=0.25, max_p95_chattering=3.0), 3)
+    assert s["thresholds"]["min_margin"] == {"value": 0.2, "limit": 0.25, "pass": False}
+    assert s["thresholds"]["p95_chattering"] == {"value": 2.0, "limit": 3.0, "pass": True}
+    assert not s["pass"] and [w["index"] for w in s["worst"]] == [1, 0, 2]
+
+
+def test_a_fall_that_chattered_counts_as_a_fall_not_a_limit_cycle():
+    base = {"seed": 0, "max_abs_phi_deg": 1.0, "position_settling_time": 1.0, "phi_settling_time": 1.0}
+    rows = [{**base, "index": 0, "success": False, "status": "fallen", "margin": -1.5, "chattering": 600.0,
+             "reason": "fallen: ...; limit cycle: chattering 600 N·m/s > 10 N·m/s"},
+            {**base, "index": 1, "success": False, "status": "ok", "margin": -0.98, "chattering": 500.0,
+             "reason": "limit cycle: chattering 500 N·m/s > 10 N·m/s"},
+            {**base, "index": 2, "success": True, "status": "ok", "margin": 0.9, "chattering": 0.5, "reason": ""}]
+    s = sweep.summarize(rows, Sweep(), 3)
+    assert (s["falls"], s["limit_cycles"], s["success_rate"]) == (1, 1, 1 / 3)
