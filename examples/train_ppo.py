@@ -72,15 +72,25 @@ def sweep(args: argparse.Namespace, label: str, sets: list[str], out: Path) -> d
     for s in sets:
         argv += ["--set", s]
     code = sweep_command.main(argv)
+    if code not in (0, 1):
+        raise SystemExit(f"the {label} sweep stopped with exit code {code}")
     summary = json.loads((folder / "summary.json").read_text())
     with open(folder / "results.csv") as f:
         rows = list(csv.DictReader(f))
     num = [r for r in rows if r.get("chattering") not in (None, "")]
+    margins = [float(r["margin"]) for r in rows if r.get("margin") not in (None, "")]
     return {"label": label, "sets": sets, "exit_code": code, "success_rate": summary["success_rate"],
+            "falls": summary.get("falls"), "limit_cycles": summary.get("limit_cycles"),
+            "min_margin": summary.get("min_margin"),
+            "median_margin": statistics.median(margins) if margins else None,
             "p95_abs_phi_deg": summary["p95_abs_phi_deg"], "max_abs_phi_deg": summary["max_abs_phi_deg"],
             "max_final_position_error": max((float(r["final_position_error"]) for r in num), default=None),
             "median_chattering": statistics.median(float(r["chattering"]) for r in num) if num else None,
             "failures": sorted({r["reason"].split(":")[0] for r in rows if r["success"] != "True"})}
+
+
+def show(value: float | None, digits: int) -> str:
+    return "—" if value is None else f"{value:.{digits}f}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -104,11 +114,12 @@ def main(argv: list[str] | None = None) -> int:
     results = [sweep(args, "policy", policy, out), sweep(args, "h2smc", [], out),
                sweep(args, "h2smc_at_policy_rate", [rate], out)]
     (out / "comparison.json").write_text(json.dumps(results, indent=2) + "\n")
-    print(f"\n{'':24}{'success':>9}{'p95 |φ| °':>11}{'max |φ| °':>11}{'max final err m':>17}{'chatter N·m/s':>15}")
+    columns = (("success", "success_rate", 3), ("falls", "falls", 0), ("min margin", "min_margin", 3),
+               ("median margin", "median_margin", 3), ("p95 |φ| °", "p95_abs_phi_deg", 2),
+               ("max final err m", "max_final_position_error", 4), ("chatter N·m/s", "median_chattering", 3))
+    print("\n" + f"{'':22}" + "".join(f"{head:>16}" for head, _, _ in columns))
     for r in results:
-        fmt = [f"{r['success_rate']:.3f}", f"{r['p95_abs_phi_deg']:.2f}", f"{r['max_abs_phi_deg']:.2f}",
-               f"{r['max_final_position_error']:.4f}", f"{r['median_chattering']:.3f}"]
-        print(f"{r['label']:24}{fmt[0]:>9}{fmt[1]:>11}{fmt[2]:>11}{fmt[3]:>17}{fmt[4]:>15}")
+        print(f"{r['label']:22}" + "".join(f"{show(r[key], d):>16}" for _, key, d in columns))
     return 0
 
 
