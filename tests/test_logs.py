@@ -50,9 +50,9 @@ def test_mcap_states_equal_the_simulation(logged):
     # poses every 10 ms (logging.pose_period), from the first sample
     assert np.allclose(log.tf["chassis"]["t"], traj.t[::10])
     assert np.allclose(log.tf["chassis"]["translation"], traj.qpos[::10, :3])
-    # metadata and attachment
-    assert log.metadata["params"]["M_b"] == 0.502 and log.metadata["run"]["seed"] == 0
-    assert log.metadata["scenario"]["disturbances"][0]["magnitude"] == 1.0
+    # metadata (flat string → string records, as Foxglove shows them) and attachment
+    assert log.params["M_b"] == 0.502 and log.seed == 0
+    assert log.scenario["disturbances"][0]["magnitude"] == 1.0
     assert b"<mujoco" in log.attachments["model.xml"]
 
 
@@ -64,11 +64,16 @@ def test_mcap_messages_validate_against_their_schemas(logged):
         seen = set()
         for schema, channel, message in reader.iter_messages():
             if channel.message_encoding != "json":
-                assert schema.name == "foxglove.FrameTransform" and schema.encoding == "protobuf"
+                assert (channel.topic, schema.name) in {("/tf", "foxglove.FrameTransform"),
+                                                        ("/mip/scene", "foxglove.SceneUpdate")}
+                assert schema.encoding == "protobuf"
                 continue
             if channel.topic not in seen or message.sequence % 997 == 0:
                 jsonschema.validate(json.loads(message.data), json.loads(schema.data))
                 seen.add(channel.topic)
+                for name, prop in json.loads(schema.data)["properties"].items():  # units and descriptions
+                    assert prop["description"] and "unit" in prop, (channel.topic, name)
+                    assert prop["unit"] or name.startswith("s_"), (channel.topic, name)
     assert seen == {"/mip/state", "/mip/control", "/mip/reference", "/mip/disturbance"}
 
 

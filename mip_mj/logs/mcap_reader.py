@@ -12,10 +12,10 @@ from typing import IO, Any
 
 import mujoco
 import numpy as np
-from foxglove.messages import FrameTransform
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from mip_mj.logs.mcap_schema import decode_metadata, number
 from mip_mj.params import NOMINAL, MipParams
 from mip_mj.plant import WHEELS
 from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES, Trajectory
@@ -27,9 +27,26 @@ class McapLog:
 
     topics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     tf: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # child → t, translation, quat xyzw
-    metadata: dict[str, Any] = field(default_factory=dict)
+    metadata: dict[str, Any] = field(default_factory=dict)  # record name → its string → string map
     attachments: dict[str, bytes] = field(default_factory=dict)
     complete: bool = True
+    scene: list[tuple[float, Any]] = field(default_factory=list)  # (t [s], decoded foxglove.SceneUpdate)
+    origin_ns: int = 0  # log time of t = 0, ns (the log_time record; else from the first JSON message)
+
+    @property
+    def scenario(self) -> dict[str, Any]:
+        """The resolved scenario the run used (from the ``scenario`` record's JSON)."""
+        sc = self.metadata.get("scenario", {})
+        return json.loads(sc["json"]) if "json" in sc else sc
+
+    @property
+    def params(self) -> dict[str, float]:
+        """The Table 1 parameter values the robot ran on."""
+        return {k: float(v) for k, v in self.metadata.get("params", {}).items()}
+
+    @property
+    def seed(self) -> int:
+        return int(number(str(self.metadata.get("run", {}).get("seed", 0))))
 
 
 def read(path: str | Path) -> McapLog:
@@ -37,34 +54,46 @@ def read(path: str | Path) -> McapLog:
     ``complete=False``."""
     rows: dict[str, list[dict]] = {}
     tf: dict[str, list[tuple]] = {}
+    scene: list[tuple[int, Any]] = []
     log = McapLog()
+
+    origins: list[int] = []
 
     def take(schema, channel, message) -> None:
         if channel.message_encoding == "json":
-            rows.setdefault(channel.topic, []).append(json.loads(message.data))
+            row = json.loads(message.data)
+            rows.setdefault(channel.topic, []).append(row)
+            if not origins:
+                origins.append(message.log_time - round(row["t"] * 1e9))
         elif schema is not None and schema.name == "foxglove.FrameTransform":
-            m = _decode_frame(message.data)
+            m = _decode_frame(protobuf_class(schema.name, schema.data).FromString(message.data))
             tf.setdefault(m[0], []).append(m[1:])
+        elif schema is not None and schema.name == "foxglove.SceneUpdate":
+            scene.append((message.log_time, protobuf_class(schema.name, schema.data).FromString(message.data)))
 
     with open(path, "rb") as f:
         try:
             reader = make_reader(f)
             for schema, channel, message in reader.iter_messages(log_time_order=True):
                 take(schema, channel, message)
-            log.metadata = {m.name: json.loads(m.metadata["json"]) for m in reader.iter_metadata()}
+            log.metadata = {m.name: decode_metadata(m.metadata) for m in reader.iter_metadata()}
             log.attachments = {a.name: a.data for a in reader.iter_attachments()}
         except (McapError, EOFError, ValueError, AssertionError, KeyError):
             rows.clear()
             tf.clear()
+            scene.clear()
             log.complete = False
             f.seek(0)
             _read_truncated(f, take, log)
+    log.origin_ns = int(log.metadata.get("log_time", {}).get("origin_ns", origins[0] if origins else 0))
     for topic, items in rows.items():
         keys = items[0].keys()
         log.topics[topic] = {k: np.array([np.nan if r[k] is None else r[k] for r in items]) for k in keys}
-    for child, items in tf.items():
-        log.tf[child] = {"t": np.array([i[0] for i in items]), "translation": np.array([i[1] for i in items]),
+    for child, items in tf.items():  # stamps are origin + t, in integer ns
+        log.tf[child] = {"t": np.array([(i[0] - log.origin_ns) * 1e-9 for i in items]),
+                         "translation": np.array([i[1] for i in items]),
                          "quaternion": np.array([i[2] for i in items])}
+    log.scene = [((ns - log.origin_ns) * 1e-9, m) for ns, m in scene]
     return log
 
 
@@ -83,7 +112,7 @@ def _read_truncated(f: IO[bytes], take, log: McapLog) -> None:
                 ch = channels[rec.channel_id]
                 take(schemas.get(ch.schema_id), ch, rec)
             elif isinstance(rec, Metadata):
-                log.metadata[rec.name] = json.loads(rec.metadata["json"])
+                log.metadata[rec.name] = decode_metadata(rec.metadata)
             elif isinstance(rec, Attachment):
                 log.attachments[rec.name] = rec.data
     except Exception:  # whatever the cut breaks (EOF, CRC, zstd, struct): keep what was read
@@ -91,21 +120,21 @@ def _read_truncated(f: IO[bytes], take, log: McapLog) -> None:
 
 
 @functools.cache
-def _frame_class() -> type:
-    """The protobuf message class of foxglove.FrameTransform, from the schema it is logged with."""
+def protobuf_class(name: str, descriptor: bytes) -> type:
+    """The protobuf message class ``name`` built from a schema record's FileDescriptorSet
+    (what Foxglove decodes the channel with)."""
     from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-    fds = descriptor_pb2.FileDescriptorSet.FromString(FrameTransform.get_schema().data)
+    fds = descriptor_pb2.FileDescriptorSet.FromString(descriptor)
     pool = descriptor_pool.DescriptorPool()
     for fd in fds.file:
         pool.Add(fd)
-    return message_factory.GetMessageClass(pool.FindMessageTypeByName("foxglove.FrameTransform"))
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
 
 
-def _decode_frame(data: bytes) -> tuple[str, float, tuple, tuple]:
-    """(child frame, t, translation, quaternion xyzw) of one logged FrameTransform."""
-    m = _frame_class().FromString(data)
-    t = m.timestamp.seconds + m.timestamp.nanos * 1e-9
+def _decode_frame(m: Any) -> tuple[str, int, tuple, tuple]:
+    """(child frame, stamp [ns], translation, quaternion xyzw) of one decoded FrameTransform."""
+    t = m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos
     tr, q = m.translation, m.rotation
     return m.child_frame_id, t, (tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w)
 
@@ -119,9 +148,9 @@ def trajectory(log: McapLog) -> Trajectory:
     n = min(len(st["t"]), len(ctl.get("t", st["t"])))
     names = tuple(k for k in ctl if k not in ("t", *TORQUE_NAMES, *COMMAND_NAMES))
     meta = log.metadata
-    traj = Trajectory.allocate(n, model.nq, names, model=model, seed=meta.get("run", {}).get("seed", 0),
-                               params=MipParams(**meta["params"]) if "params" in meta else NOMINAL,
-                               controller=meta.get("scenario", {}).get("controller", {}).get("name", ""))
+    traj = Trajectory.allocate(n, model.nq, names, model=model, seed=log.seed,
+                               params=MipParams(**log.params) if "params" in meta else NOMINAL,
+                               controller=log.scenario.get("controller", {}).get("name", ""))
     traj.n = n
     traj.t[:] = st["t"][:n]
     traj.state[:] = np.column_stack([st[k][:n] for k in STATE_NAMES])

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
@@ -15,30 +14,20 @@ import foxglove
 import mujoco
 import numpy as np
 import orjson
-from foxglove.channels import FrameTransformChannel
+from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
-from foxglove.messages import FrameTransform, Quaternion, Timestamp, Vector3
+from foxglove.messages import FrameTransform, Quaternion, Vector3
 
+from mip_mj.logs.foxglove_scene import scene_update, timestamp
+from mip_mj.logs.mcap_schema import json_schema, metadata_records
 from mip_mj.plant import WHEELS
 from mip_mj.trajectory import DISTURBANCE_NAMES, STATE_NAMES, Trajectory, control_names
-
-
-def _schema(title: str, names: tuple[str, ...]) -> bytes:
-    props = {"t": {"type": "number", "description": "simulation time, s"}}
-    props.update({n: {"type": "number"} for n in names})
-    return json.dumps({"title": title, "type": "object", "properties": props,
-                       "required": ["t", *names], "additionalProperties": False}).encode()
 
 
 def _wheel_geometry(model: mujoco.MjModel) -> tuple[dict[str, np.ndarray], dict[str, int]]:
     offsets = {w: model.body_pos[model.body(w).id].copy() for w in WHEELS}
     qadr = {w: int(model.jnt_qposadr[model.joint(w).id]) for w in WHEELS}
     return offsets, qadr
-
-
-def _ts(t: float) -> Timestamp:
-    sec = math.floor(t)
-    return Timestamp(sec=int(sec), nsec=round((t - sec) * 1e9) % 1_000_000_000)
 
 
 class McapSink:
@@ -48,8 +37,10 @@ class McapSink:
     pure-Python ``mcap`` writer here, and it encodes Foxglove's protobuf schemas itself).
     """
 
-    def __init__(self, path: Path, meta: dict[str, Any], with_disturbance: bool, pose_every: int = 1) -> None:
+    def __init__(self, path: Path, meta: dict[str, Any], with_disturbance: bool, pose_every: int = 1,
+                 origin_ns: int | None = None) -> None:
         self.path, self.meta, self.with_disturbance = path, meta, with_disturbance
+        self.origin_ns = origin_ns  # log time of t = 0 (ns, UTC); None: the wall clock at open()
         self.pose_every = max(1, pose_every)  # /tf on every pose_every-th sample
         self.tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
         if path.exists():
@@ -63,6 +54,9 @@ class McapSink:
                                 profile="", compression_threads=0)
         self.writer = foxglove.open_mcap(str(self.tmp), context=self.ctx, writer_options=opts)
         self.offsets, self.qadr = _wheel_geometry(model)
+        self.model = model
+        if self.origin_ns is None:
+            self.origin_ns = time.time_ns()
         cnames = control_names(traj.signal_names)
         topics = [("/mip/state", "mip.State", STATE_NAMES, "state"),
                   ("/mip/control", "mip.Control", cnames, "control"),
@@ -71,19 +65,22 @@ class McapSink:
             topics.append(("/mip/disturbance", "mip.Disturbance", DISTURBANCE_NAMES, "disturbance"))
         self.channels = []
         for topic, title, names, column in topics:
-            schema = foxglove.Schema(name=title, encoding="jsonschema", data=_schema(title, names))
+            schema = foxglove.Schema(name=title, encoding="jsonschema",
+                                     data=json_schema(title, names, reference=column == "reference"))
             ch = foxglove.Channel(topic, schema=schema, message_encoding="json", context=self.ctx)
             self.channels.append((ch, names, column))
         self.tf = FrameTransformChannel("/tf", context=self.ctx)
-        for name, record in self.meta.items():
-            self.writer.write_metadata(name, {"json": json.dumps(record)})
-        self.writer.attach(log_time=0, create_time=time.time_ns(), name="model.xml",
+        self.scene = SceneUpdateChannel("/mip/scene", context=self.ctx)
+        self._write_metadata(self.meta, first=True)
+        self.writer.attach(log_time=self.origin_ns, create_time=time.time_ns(), name="model.xml",
                            media_type="application/xml", data=(traj.mjcf or "").encode())
 
     def __call__(self, traj: Trajectory, i0: int, i1: int) -> None:
         """Log samples ``i0:i1`` of ``traj`` and flush them to disk."""
         t = traj.t[i0:i1].tolist()
-        ns = [round(v * 1e9) for v in t]
+        ns = [self.origin_ns + round(v * 1e9) for v in t]
+        if i1 > i0:  # the robot's shapes, again every flushed second: a seek or a cut log still has them
+            self.scene.log(scene_update(self.model, ns[0]), log_time=ns[0])
         control = np.column_stack([traj.u[i0:i1], traj.u_cmd[i0:i1], traj.signals[i0:i1]])
         columns = {"state": traj.state[i0:i1], "reference": traj.reference[i0:i1],
                    "control": control, "disturbance": traj.disturbance[i0:i1]}
@@ -93,21 +90,29 @@ class McapSink:
                 ch.log(_encode(names, tk, row), log_time=nk)
         first = -(-i0 // self.pose_every) * self.pose_every
         for i in range(first, i1, self.pose_every):
-            for frame in frame_transforms(traj.qpos[i], t[i - i0], self.offsets, self.qadr):
+            for frame in frame_transforms(traj.qpos[i], ns[i - i0], self.offsets, self.qadr):
                 self.tf.log(frame, log_time=ns[i - i0])
         self.writer.flush()  # close the chunk and hand it to the OS: a kill loses nothing before i1
 
     def close(self, meta: dict[str, Any] | None = None) -> Path:
         """Finish the file and move it to its final name."""
         assert self.writer is not None
-        for name, record in (meta or {}).items():
-            self.writer.write_metadata(name, {"json": json.dumps(record)})
+        self._write_metadata(meta or {})
         self.writer.close()
         try:
             os.link(self.tmp, self.path)
         finally:
             self.tmp.unlink(missing_ok=True)
         return self.path
+
+    def _write_metadata(self, meta: dict[str, Any], first: bool = False) -> None:
+        """Metadata records as flat string maps; the first set also says where log time starts."""
+        if first:
+            iso = time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(self.origin_ns // 1_000_000_000))
+            meta = {**meta, "log_time": {"origin_ns": self.origin_ns, "origin_utc": f"{iso}Z",
+                                         "meaning": "log time = origin_ns + simulation time t"}}
+        for name, record in metadata_records(meta).items():
+            self.writer.write_metadata(name, record)
 
     def abort(self) -> None:
         if self.writer is not None:
@@ -122,10 +127,10 @@ def _encode(names: tuple[str, ...], t: float, row: list[float]) -> bytes:
     return orjson.dumps(d)
 
 
-def frame_transforms(qpos: np.ndarray, t: float, offsets: dict[str, np.ndarray],
+def frame_transforms(qpos: np.ndarray, ns: int, offsets: dict[str, np.ndarray],
                      qadr: dict[str, int]) -> Iterator[FrameTransform]:
-    """The three FrameTransforms of one sample: world→chassis, chassis→each wheel."""
-    ts = _ts(t)
+    """The three FrameTransforms of one sample at log time ``ns``: world→chassis, chassis→each wheel."""
+    ts = timestamp(ns)
     w, x, y, z = (float(v) for v in qpos[3:7])
     yield FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="chassis",
                          translation=Vector3(x=float(qpos[0]), y=float(qpos[1]), z=float(qpos[2])),
