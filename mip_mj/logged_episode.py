@@ -21,6 +21,7 @@ from mip_mj.params import MipParams
 from mip_mj.scenario import Scenario
 from mip_mj.summary import as_json
 from mip_mj.trajectory import Trajectory
+from mip_mj.windows import disturbance_windows
 
 
 def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: MipParams | None = None,
@@ -52,7 +53,8 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: Mip
     outcome = evaluate(sc, traj)
     record = as_json(sc, traj, outcome, [str(f) for f in files.values()])
     if rerun:
-        rerun_log.write(files[".rrd"], traj, traj.model, pose_every=pose_every)
+        rerun_log.write(files[".rrd"], traj, traj.model, pose_every=pose_every,
+                        windows=disturbance_windows(sc.disturbances, sc.sim.duration))
     if ".npz" in files:
         npz_meta = {**meta, "status": traj.status, "reason": traj.reason}
         write_atomic(files[".npz"], lambda p: npz.write(p, traj, npz_meta))

@@ -21,6 +21,7 @@ from pathlib import Path
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import rerun as rerun_log
 from mip_mj.viewer import StopSignalError, WebServe, run_viewer, stop_on_signals
+from mip_mj.windows import disturbance_windows
 
 
 def has_display() -> bool:
@@ -73,8 +74,10 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.replay") -
                 if save is None:
                     tmp_dir = Path(tempfile.mkdtemp(prefix="mip-replay-"))
                 rrd = save or tmp_dir / (src.name.split(".mcap")[0].lstrip(".") + ".rrd")
+                sc = log.scenario
+                windows = disturbance_windows(sc.get("disturbances", []), sc.get("sim", {}).get("duration", 0.0))
                 rerun_log.write(rrd, traj, traj.model, recording_id=src.stem,
-                                pose_every=mcap_log.pose_every(log, traj))
+                                pose_every=mcap_log.pose_every(log, traj), windows=windows)
                 print(f"rebuilt {traj.n} samples ({traj.t[-1]:.3f} s) → {rrd}" if traj.n else f"→ {rrd}")
             if save is not None and not args.web:
                 print(f"saved {save}")

@@ -96,7 +96,7 @@ def test_replay_of_the_mcap_rebuilds_the_same_series(logged, tmp_path):
     # the same entities (series and 3D) as the direct recording
     def entities(p):
         txt = subprocess.run([RERUN, "rrd", "stats", str(p)], capture_output=True, text=True).stdout
-        return {w for w in txt.split() if w.startswith("/world") or w.startswith("/state") or w.startswith("/control")}
+        return {w for w in txt.split() if w.startswith(("/world", "/plots", "/events"))}
     assert entities(out) == entities(files[".rrd"])
     assert replay.main([str(files[".mcap"]), "--save", str(out)]) == 2  # never overwrites
 
@@ -164,3 +164,24 @@ def test_the_readme_matplotlib_example_runs(logged, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "README.md", "exec"), {})
     assert (tmp_path / "disturbance.png").stat().st_size > 5000
+
+
+def test_rerun_views_hold_one_unit_each_and_mark_the_disturbance(logged):
+    from mip_mj.logs import rerun as rerun_log
+    from mip_mj.logs.mcap_schema import field_unit
+    from mip_mj.windows import disturbance_windows
+
+    _rc, files, traj = logged
+    views = rerun_log.unit_views(traj)
+    assert [v.path for v in views] == ["/plots/m", "/plots/m_s", "/plots/rad", "/plots/rad_s", "/plots/N_m",
+                                       "/plots/controller"]  # no force disturbance here: no N view
+    for v in views[:-1]:
+        assert len({field_unit(n.removesuffix("_ref"))[0] for n in v.names}) == 1, v.names
+        lo, hi = v.y_range()
+        top = np.nanmax(v.values)
+        assert hi - top >= 0.24 * (hi - lo)  # the legend's band above every curve
+    assert "wheel_T1" in views[4].names and "x_ref" not in views[0].names  # all-zero reference left out
+    sc = load(ROOT / "scenarios" / "disturbance.yaml")
+    assert [(w.start, w.end) for w in disturbance_windows(sc.disturbances, 12.0)] == [(4.5, 5.5)]
+    txt = subprocess.run([RERUN, "rrd", "stats", str(files[".rrd"])], capture_output=True, text=True).stdout
+    assert "/events" in txt and "/plots/rad/disturbance_0" in txt

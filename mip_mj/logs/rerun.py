@@ -2,13 +2,19 @@
 
 Entities: ``/world`` holds the robot in 3D, its shapes taken from the compiled model's
 visual geoms (a changed model shows changed), posed by ``/world/chassis`` and its wheel
-children over the ``sim_time`` timeline; ``/state/*``, ``/control/*``, ``/disturbance`` and
-``/reference`` are time series. A blueprint lays them out.
+children over the ``sim_time`` timeline. Time series, one view per unit: ``/plots/m`` (x),
+``/plots/m_s`` (ẋ), ``/plots/rad`` (φ, ψ), ``/plots/rad_s`` (φ̇, ψ̇), ``/plots/N_m``
+(wheel torques and torque disturbances), ``/plots/N`` (force disturbances, when any),
+``/plots/controller`` (the controller's internals); a reference column is drawn where it is
+not zero throughout. Each view's y range leaves a band above the data for the legend (so it
+covers no curve) and for the disturbance windows, drawn there as thick grey bars; the
+window edges are also ``/events`` text-log entries on the timeline.
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -18,23 +24,62 @@ import rerun.blueprint as rrb
 
 from mip_mj.plant import WHEELS
 from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES, Trajectory
+from mip_mj.windows import Window
 
 COLLISION_GROUP = 3  # collision-only geoms (the narrow tyres) are not drawn
+LEGEND_BAND = 0.35  # fraction of a view's data span left free above the data (legend, windows)
 
 
-def blueprint() -> rrb.Blueprint:
+@dataclass
+class UnitView:
+    """One time-series view: entity path, title (with the unit), and its named columns."""
+
+    path: str
+    title: str
+    names: list[str]
+    values: np.ndarray  # (n, len(names))
+
+    def y_range(self) -> tuple[float, float]:
+        finite = self.values[np.isfinite(self.values)]
+        lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+        span = max(hi - lo, 1e-6 * max(abs(lo), abs(hi)), 1e-9)
+        return lo - 0.05 * span, hi + LEGEND_BAND * span
+
+
+def unit_views(traj: Trajectory) -> list[UnitView]:
+    """The time series grouped by unit; empty groups and all-zero references are left out."""
+    n, s, r, d = traj.n, traj.state[:traj.n], traj.reference[:traj.n], traj.disturbance[:traj.n]
+
+    def cols(pairs):
+        kept = [(name, v) for name, v, always in pairs if always or np.any(v != 0)]
+        return [k for k, _ in kept], (np.column_stack([v for _, v in kept]) if kept else np.zeros((n, 0)))
+
+    def state(idx):
+        return [(STATE_NAMES[i], s[:, i], True) for i in idx] + [(f"{STATE_NAMES[i]}_ref", r[:, i], False) for i in idx]
+
+    groups = [("/plots/m", "position x [m]", state([0])), ("/plots/m_s", "velocity ẋ [m/s]", state([1])),
+              ("/plots/rad", "angles φ, ψ [rad]", state([4, 2])), ("/plots/rad_s", "rates φ̇, ψ̇ [rad/s]", state([5, 3])),
+              ("/plots/N_m", "torques [N·m]", [(k, traj.u[:n, i], True) for i, k in enumerate(TORQUE_NAMES)]
+               + [(k, traj.u_cmd[:n, i], True) for i, k in enumerate(COMMAND_NAMES)]
+               + [(k, d[:, i], False) for i, k in enumerate(DISTURBANCE_NAMES[:5])]),
+              ("/plots/N", "disturbance forces [N]",
+               [(k, d[:, 5 + i], False) for i, k in enumerate(DISTURBANCE_NAMES[5:])]),
+              ("/plots/controller", "controller internals (u_eq, u_sw [N·m]; s; γ [N·m])",
+               [(k, traj.signals[:n, i], True) for i, k in enumerate(traj.signal_names)])]
+    views = [UnitView(path, title, *cols(pairs)) for path, title, pairs in groups]
+    return [v for v in views if v.names]
+
+
+def blueprint(views: list[UnitView] | None = None, events: bool = False) -> rrb.Blueprint:
+    """The robot beside one plot per unit, each y range leaving the legend its own band."""
+    plots = [rrb.TimeSeriesView(origin=v.path, name=v.title, plot_legend=rrb.PlotLegend(rrb.Corner2D.LeftTop),
+                                axis_y=rrb.ScalarAxis(range=v.y_range(), zoom_lock=False)) for v in views or []]
+    left = [rrb.Spatial3DView(origin="/world", name="robot")]
+    if events:
+        left.append(rrb.TextLogView(origin="/events", name="disturbance windows"))
     return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(origin="/world", name="robot"),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin="/state/position", name="x, ψ (m, rad)"),
-                rrb.TimeSeriesView(origin="/state/pitch", name="φ (rad)"),
-                rrb.TimeSeriesView(origin="/control/torque", name="torques (N·m)"),
-                rrb.TimeSeriesView(origin="/control/sliding", name="controller internals"),
-                rrb.TimeSeriesView(origin="/disturbance", name="disturbance"),
-            ),
-            column_shares=[1, 1],
-        ),
+        rrb.Horizontal(rrb.Vertical(*left, row_shares=[4, 1][:len(left)]), rrb.Vertical(*plots),
+                       column_shares=[1, 1]),
         rrb.TimePanel(timeline="sim_time"),
     )
 
@@ -69,15 +114,15 @@ def _series(rec: rr.RecordingStream, path: str, names: list[str], times: rr.Time
 
 
 def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str | None = None,
-          pose_every: int = 1) -> Path:
+          pose_every: int = 1, windows: list[Window] = ()) -> Path:
     """Write ``traj`` as an .rrd at ``path`` (atomically: a temporary name, then renamed)."""
     if path.exists():
         raise FileExistsError(f"{path} exists; not overwriting")
     tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
     rec = rr.RecordingStream("mip-mj", recording_id=recording_id or path.stem)
     try:
-        rec.save(str(tmp), default_blueprint=blueprint())
-        log_recording(rec, traj, model, pose_every)
+        rec.save(str(tmp), default_blueprint=blueprint(unit_views(traj), events=bool(windows)))
+        log_recording(rec, traj, model, pose_every, windows)
         rec.flush()
         rec.disconnect()
         os.link(tmp, path)
@@ -86,8 +131,10 @@ def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str
     return path
 
 
-def log_recording(rec: rr.RecordingStream, traj: Trajectory, model: mujoco.MjModel, pose_every: int = 1) -> None:
-    """Everything of one episode into an open recording; 3D poses every ``pose_every`` samples."""
+def log_recording(rec: rr.RecordingStream, traj: Trajectory, model: mujoco.MjModel, pose_every: int = 1,
+                  windows: list[Window] = ()) -> None:
+    """Everything of one episode into an open recording; 3D poses every ``pose_every`` samples;
+    ``windows``: the disturbance windows to mark."""
     n = traj.n
     times = rr.TimeColumn("sim_time", duration=traj.t[:n])
     pose_idx = np.arange(0, n, max(1, pose_every))
@@ -108,12 +155,25 @@ def log_recording(rec: rr.RecordingStream, traj: Trajectory, model: mujoco.MjMod
         quat = np.column_stack([z, np.sin(th / 2), z, np.cos(th / 2)])
         rec.send_columns(wpath, indexes=[pose_times], columns=rr.Transform3D.columns(
             translation=np.repeat(model.body_pos[b][None, :], len(th), axis=0), quaternion=quat))
-    s = traj.state[:n]
-    _series(rec, "/state/position", ["x", "psi"], times, s[:, [0, 2]])
-    _series(rec, "/state/velocity", ["x_dot", "psi_dot"], times, s[:, [1, 3]])
-    _series(rec, "/state/pitch", ["phi", "phi_dot"], times, s[:, [4, 5]])
-    _series(rec, "/reference", [f"{k}_ref" for k in STATE_NAMES], times, traj.reference[:n])
-    _series(rec, "/control/torque", [*TORQUE_NAMES, *COMMAND_NAMES], times,
-            np.column_stack([traj.u[:n], traj.u_cmd[:n]]))
-    _series(rec, "/control/sliding", list(traj.signal_names), times, traj.signals[:n])
-    _series(rec, "/disturbance", list(DISTURBANCE_NAMES), times, traj.disturbance[:n])
+    views = unit_views(traj)
+    for v in views:
+        _series(rec, v.path, v.names, times, v.values)
+    _mark_windows(rec, views, windows)
+
+
+def _mark_windows(rec: rr.RecordingStream, views: list[UnitView], windows: list[Window]) -> None:
+    """Each window as a grey bar in the free band of every view, and its edges as text-log entries."""
+    for k, w in enumerate(windows):
+        end = max(w.end, w.start + 1e-3)  # an impulse: a 1 ms mark
+        for v in views:
+            lo, hi = v.y_range()
+            y = hi - 0.3 * (hi - lo) * LEGEND_BAND  # inside the band, below its top
+            path = f"{v.path}/disturbance_{k}"
+            rec.log(path, rr.SeriesLines(names=[f"disturbance: {w.label}"], colors=[[150, 150, 150]], widths=[6.0]),
+                    static=True)
+            rec.send_columns(path, indexes=[rr.TimeColumn("sim_time", duration=[w.start, end])],
+                             columns=rr.Scalars.columns(scalars=[y, y]))
+        for t, edge in ((w.start, "starts"), (end, "ends")):
+            rec.set_time("sim_time", duration=t)
+            rec.log("/events", rr.TextLog(f"disturbance {k}: {w.label} {edge} (t = {t:.3f} s)", level="INFO"))
+    rec.reset_time()
