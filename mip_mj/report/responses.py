@@ -20,6 +20,7 @@ from mip_mj.report.runs import controller_overrides, duration_overrides, linear_
 from mip_mj.scenario import load
 from mip_mj.summary import fmt
 from mip_mj.trajectory import Trajectory
+from mip_mj.windows import disturbance_windows
 
 #: Table 2's rows (controller registry name, label) and columns (metric key, header).
 TABLE2_ROWS = (("ibsmc", "IBSMC"), ("optimal_smc", "Optimal SMC"), ("h2smc", "H₂ SMC"))
@@ -44,8 +45,9 @@ def tracking_responses(out: Path, quick: bool) -> tuple[Section, dict[str, Traje
         tr = simulate(sc)
         runs[name] = tr
         lin = linear_run(sc)
-        states_figure(out / fig_states, f"{label}: states (paper Fig. {fig})", tr, lin)
-        control_figure(out / fig_u, f"{label}: control signals (paper Fig. {fig + 1})", tr, lin)
+        win = disturbance_windows(sc.disturbances, sc.sim.duration)
+        states_figure(out / fig_states, f"{label}: states (paper Fig. {fig})", tr, lin, win)
+        control_figure(out / fig_u, f"{label}: control signals (paper Fig. {fig + 1})", tr, lin, win)
         lines += [f"### {label}", "", f"![]({fig_states})", "", f"![]({fig_u})", ""]
     return Section(lines), runs
 
@@ -110,7 +112,8 @@ def disturbance_rejection(out: Path, quick: bool) -> Section:
     trd = simulate(scd)
     h2_alone = simulate(load("disturbance", [*sets, *controller_overrides("h2")]))
     overlay_figure(out / "fig9_disturbance.png", "1 N·m matched disturbance at 4.5 s for 1 s (paper Fig. 9)",
-                   [("H₂-SMC", trd), ("H₂ alone", h2_alone)], linear_run(scd))
+                   [("H₂-SMC", trd), ("H₂ alone", h2_alone)], linear_run(scd),
+                   disturbance_windows(scd.disturbances, scd.sim.duration))
     od = evaluate(scd, trd)
     lines = ["## Fig. 9: 1 N·m disturbance at 4.5 s", "",
              "Where and how long the paper's disturbance acts is not stated. `scenarios/disturbance.yaml`: a matched "
