@@ -73,7 +73,8 @@ def robust_ylim(ax: Any, series: Sequence[np.ndarray], floor: float, unit: str, 
         if not mid - half <= s[k] <= mid + half:
             edge = mid + half if s[k] > mid else mid - half
             ax.annotate(f"peak {s[k]:.3g} {unit} at t = {t[k]:.3f} s (clipped)", xy=(t[k], edge),
-                        xytext=(8, -12 if s[k] > mid else 12), textcoords="offset points", fontsize=7,
-                        va="center", arrowprops={"arrowstyle": "->", "lw": 0.6})
+                        xytext=(0.45, 0.75 if s[k] < mid else 0.25), textcoords="axes fraction", fontsize=7,
+                        va="center", bbox={"fc": "white", "ec": "0.6", "lw": 0.5, "alpha": 0.9},
+                        arrowprops={"arrowstyle": "->", "lw": 0.6})
             ax.plot([t[k]], [edge], marker="^" if s[k] > mid else "v", color="C3", ms=5, clip_on=False)
             return
