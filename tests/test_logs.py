@@ -179,7 +179,9 @@ def test_rerun_views_hold_one_unit_each_and_mark_the_disturbance(logged):
         assert len({field_unit(n.removesuffix("_ref"))[0] for n in v.names}) == 1, v.names
         lo, hi = v.y_range()
         top = np.nanmax(v.values)
-        assert hi - top >= 0.24 * (hi - lo)  # the legend's band above every curve
+        rows = min(0.7, rerun_log.LEGEND_SHARE * (len(v.names) + 1.5))  # the legend's height share
+        assert hi - top >= (rows - 1e-9) * (hi - lo)  # its band above every curve
+        assert lo < v.bar_level() < np.nanmin(v.values)  # the disturbance bars below the data
     assert "wheel_T1" in views[4].names and "x_ref" not in views[0].names  # all-zero reference left out
     sc = load(ROOT / "scenarios" / "disturbance.yaml")
     assert [(w.start, w.end) for w in disturbance_windows(sc.disturbances, 12.0)] == [(4.5, 5.5)]

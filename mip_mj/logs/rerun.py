@@ -6,9 +6,10 @@ children over the ``sim_time`` timeline. Time series, one view per unit: ``/plot
 ``/plots/m_s`` (ẋ), ``/plots/rad`` (φ, ψ), ``/plots/rad_s`` (φ̇, ψ̇), ``/plots/N_m``
 (wheel torques and torque disturbances), ``/plots/N`` (force disturbances, when any),
 ``/plots/controller`` (the controller's internals); a reference column is drawn where it is
-not zero throughout. Each view's y range leaves a band above the data for the legend (so it
-covers no curve) and for the disturbance windows, drawn there as thick grey bars; the
-window edges are also ``/events`` text-log entries on the timeline.
+not zero throughout. Each view's y range leaves a band above the data, a row per legend
+entry, for the legend in its top-right corner (so it covers no curve), and a row below the
+data where the disturbance windows are thick grey bars; the window edges are also
+``/events`` text-log entries on the timeline.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TOR
 from mip_mj.windows import Window
 
 COLLISION_GROUP = 3  # collision-only geoms (the narrow tyres) are not drawn
-LEGEND_BAND = 0.35  # fraction of a view's data span left free above the data (legend, windows)
+LEGEND_ROW = 0.12  # of a view's data span: the row below the data that holds the disturbance bars
+LEGEND_SHARE = 19 / 220  # a legend row's share of a plot's height (19 px rows in a ~220 px plot, 1800×1000 window)
 
 
 @dataclass
@@ -39,11 +41,26 @@ class UnitView:
     names: list[str]
     values: np.ndarray  # (n, len(names))
 
-    def y_range(self) -> tuple[float, float]:
+    @property
+    def band(self) -> float:
+        """Free space above the data, in data spans, for the legend (its entries + the bars' entry)."""
+        share = min(0.7, LEGEND_SHARE * (len(self.names) + 1.5))  # of the plot's height
+        return share * (1 + 1.5 * LEGEND_ROW) / (1 - share)
+
+    def _span(self) -> tuple[float, float, float]:
         finite = self.values[np.isfinite(self.values)]
         lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-        span = max(hi - lo, 1e-6 * max(abs(lo), abs(hi)), 1e-9)
-        return lo - 0.05 * span, hi + LEGEND_BAND * span
+        return lo, hi, max(hi - lo, 1e-6 * max(abs(lo), abs(hi)), 1e-9)
+
+    def y_range(self) -> tuple[float, float]:
+        """The data, a row below it for the disturbance bars, the legend's band above it."""
+        lo, hi, span = self._span()
+        return lo - 1.5 * LEGEND_ROW * span, hi + self.band * span
+
+    def bar_level(self) -> float:
+        """Where the disturbance bars go: the row below the data."""
+        lo, _hi, span = self._span()
+        return lo - 0.75 * LEGEND_ROW * span
 
 
 def unit_views(traj: Trajectory) -> list[UnitView]:
@@ -72,14 +89,14 @@ def unit_views(traj: Trajectory) -> list[UnitView]:
 
 def blueprint(views: list[UnitView] | None = None, events: bool = False) -> rrb.Blueprint:
     """The robot beside one plot per unit, each y range leaving the legend its own band."""
-    plots = [rrb.TimeSeriesView(origin=v.path, name=v.title, plot_legend=rrb.PlotLegend(rrb.Corner2D.LeftTop),
+    plots = [rrb.TimeSeriesView(origin=v.path, name=v.title, plot_legend=rrb.PlotLegend(rrb.Corner2D.RightTop),
                                 axis_y=rrb.ScalarAxis(range=v.y_range(), zoom_lock=False)) for v in views or []]
     left = [rrb.Spatial3DView(origin="/world", name="robot")]
     if events:
         left.append(rrb.TextLogView(origin="/events", name="disturbance windows"))
     return rrb.Blueprint(
-        rrb.Horizontal(rrb.Vertical(*left, row_shares=[4, 1][:len(left)]), rrb.Vertical(*plots),
-                       column_shares=[1, 1]),
+        rrb.Horizontal(rrb.Vertical(*left, row_shares=[4, 1][:len(left)]), rrb.Grid(*plots, grid_columns=2),
+                       column_shares=[2, 3]),
         rrb.TimePanel(timeline="sim_time"),
     )
 
@@ -162,12 +179,11 @@ def log_recording(rec: rr.RecordingStream, traj: Trajectory, model: mujoco.MjMod
 
 
 def _mark_windows(rec: rr.RecordingStream, views: list[UnitView], windows: list[Window]) -> None:
-    """Each window as a grey bar in the free band of every view, and its edges as text-log entries."""
+    """Each window as a grey bar below the data of every view, and its edges as text-log entries."""
     for k, w in enumerate(windows):
         end = max(w.end, w.start + 1e-3)  # an impulse: a 1 ms mark
         for v in views:
-            lo, hi = v.y_range()
-            y = hi - 0.3 * (hi - lo) * LEGEND_BAND  # inside the band, below its top
+            y = v.bar_level()
             path = f"{v.path}/disturbance_{k}"
             rec.log(path, rr.SeriesLines(names=[f"disturbance: {w.label}"], colors=[[150, 150, 150]], widths=[6.0]),
                     static=True)
