@@ -50,9 +50,9 @@ def test_mcap_states_equal_the_simulation(logged):
     # poses every 10 ms (logging.pose_period), from the first sample
     assert np.allclose(log.tf["chassis"]["t"], traj.t[::10])
     assert np.allclose(log.tf["chassis"]["translation"], traj.qpos[::10, :3])
-    # metadata and attachment
-    assert log.metadata["params"]["M_b"] == 0.502 and log.metadata["run"]["seed"] == 0
-    assert log.metadata["scenario"]["disturbances"][0]["magnitude"] == 1.0
+    # metadata (flat string → string records, as Foxglove shows them) and attachment
+    assert log.params["M_b"] == 0.502 and log.seed == 0
+    assert log.scenario["disturbances"][0]["magnitude"] == 1.0
     assert b"<mujoco" in log.attachments["model.xml"]
 
 
@@ -64,11 +64,16 @@ def test_mcap_messages_validate_against_their_schemas(logged):
         seen = set()
         for schema, channel, message in reader.iter_messages():
             if channel.message_encoding != "json":
-                assert schema.name == "foxglove.FrameTransform" and schema.encoding == "protobuf"
+                assert (channel.topic, schema.name) in {("/tf", "foxglove.FrameTransform"),
+                                                        ("/mip/scene", "foxglove.SceneUpdate")}
+                assert schema.encoding == "protobuf"
                 continue
             if channel.topic not in seen or message.sequence % 997 == 0:
                 jsonschema.validate(json.loads(message.data), json.loads(schema.data))
                 seen.add(channel.topic)
+                for name, prop in json.loads(schema.data)["properties"].items():  # units and descriptions
+                    assert prop["description"] and "unit" in prop, (channel.topic, name)
+                    assert prop["unit"] or name.startswith("s_"), (channel.topic, name)
     assert seen == {"/mip/state", "/mip/control", "/mip/reference", "/mip/disturbance"}
 
 
@@ -91,7 +96,7 @@ def test_replay_of_the_mcap_rebuilds_the_same_series(logged, tmp_path):
     # the same entities (series and 3D) as the direct recording
     def entities(p):
         txt = subprocess.run([RERUN, "rrd", "stats", str(p)], capture_output=True, text=True).stdout
-        return {w for w in txt.split() if w.startswith("/world") or w.startswith("/state") or w.startswith("/control")}
+        return {w for w in txt.split() if w.startswith(("/world", "/plots", "/events"))}
     assert entities(out) == entities(files[".rrd"])
     assert replay.main([str(files[".mcap"]), "--save", str(out)]) == 2  # never overwrites
 
@@ -159,3 +164,26 @@ def test_the_readme_matplotlib_example_runs(logged, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "README.md", "exec"), {})
     assert (tmp_path / "disturbance.png").stat().st_size > 5000
+
+
+def test_rerun_views_hold_one_unit_each_and_mark_the_disturbance(logged):
+    from mip_mj.logs import rerun as rerun_log
+    from mip_mj.logs.mcap_schema import field_unit
+    from mip_mj.windows import disturbance_windows
+
+    _rc, files, traj = logged
+    views = rerun_log.unit_views(traj)
+    assert [v.path for v in views] == ["/plots/m", "/plots/m_s", "/plots/rad", "/plots/rad_s", "/plots/N_m",
+                                       "/plots/controller"]  # no force disturbance here: no N view
+    for v in views[:-1]:
+        assert len({field_unit(n.removesuffix("_ref"))[0] for n in v.names}) == 1, v.names
+        lo, hi = v.y_range()
+        top = np.nanmax(v.values)
+        rows = min(0.7, rerun_log.LEGEND_SHARE * (len(v.names) + 1.5))  # the legend's height share
+        assert hi - top >= (rows - 1e-9) * (hi - lo)  # its band above every curve
+        assert lo < v.bar_level() < np.nanmin(v.values)  # the disturbance bars below the data
+    assert "wheel_T1" in views[4].names and "x_ref" not in views[0].names  # all-zero reference left out
+    sc = load(ROOT / "scenarios" / "disturbance.yaml")
+    assert [(w.start, w.end) for w in disturbance_windows(sc.disturbances, 12.0)] == [(4.5, 5.5)]
+    txt = subprocess.run([RERUN, "rrd", "stats", str(files[".rrd"])], capture_output=True, text=True).stdout
+    assert "/events" in txt and "/plots/rad/disturbance_0" in txt
