@@ -5,9 +5,10 @@ state of the same shape; outputs are wheel torques ``[T1, T2]`` in N·m (T1 = ri
 Nothing here imports MuJoCo, so a controller runs on the linear model and on the robot alike.
 """
 
-from mip_mj.controllers import h2, pid, smc, surface  # noqa: F401  (registers the built-in controllers)
+from mip_mj.controllers import discrete, h2, pid, smc, surface  # noqa: F401  (registers the built-in controllers)
 from mip_mj.controllers.base import (
     Controller,
+    SmallSignal,
     available,
     check_params,
     lookup,
@@ -17,4 +18,5 @@ from mip_mj.controllers.base import (
     unregister,
 )
 
-__all__ = ["Controller", "available", "check_params", "lookup", "make", "parameter_model", "register", "unregister"]
+__all__ = ["Controller", "SmallSignal", "available", "check_params", "lookup", "make", "parameter_model", "register",
+           "unregister"]

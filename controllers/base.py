@@ -7,6 +7,7 @@ import importlib.metadata
 import inspect
 import typing
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar
 
 import numpy as np
@@ -19,6 +20,24 @@ Positive = Annotated[float, Field(gt=0)]
 Fraction = Annotated[float, Field(ge=0, lt=1)]
 #: A weight: a scalar (times I), a diagonal, or a full matrix.
 Weights = float | Sequence[float] | Sequence[Sequence[float]]
+
+
+@dataclass(frozen=True)
+class SmallSignal:
+    """A controller linearised about e = 0 (e = x − r, the tracking error), as the discrete
+    system it is at its control period: u_k = −K e_k − K_z z_k, z_{k+1} = F z_k + G e_k.
+    ``z`` (nz) is the controller's own state (integrators); nz = 0 for a static gain.
+    Units: K in N·m per state unit, z in the units G gives it."""
+
+    K: np.ndarray  # (2, 6)
+    K_z: np.ndarray  # (2, nz)
+    F: np.ndarray  # (nz, nz)
+    G: np.ndarray  # (nz, 6)
+
+    @classmethod
+    def static(cls, K: np.ndarray) -> SmallSignal:
+        """A static gain u = −K e (no controller state)."""
+        return cls(np.asarray(K, float), np.zeros((2, 0)), np.zeros((0, 0)), np.zeros((0, 6)))
 
 
 class Controller:
@@ -59,6 +78,11 @@ class Controller:
     def closed_loop_poles(self) -> np.ndarray:
         """Poles (1/s) of this controller on the linear model, continuous time."""
         raise NotImplementedError
+
+    def small_signal(self) -> SmallSignal:
+        """The controller linearised about e = 0 at its period ``dt`` (for
+        :mod:`mip_mj.sampled`); ValueError where it has none (a relay)."""
+        raise NotImplementedError(f"{type(self).__name__} does not give its small-signal gain")
 
 
 _REGISTRY: dict[str, type[Controller]] = {}

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 
-from mip_mj.controllers.base import Controller, Weights, register
+from mip_mj.controllers.base import Controller, SmallSignal, Weights, register
 
 #: Default weights: NOT printed by the paper (it gives no Q, R). Fitted so that eq. 46 on
 #: the Table 1 model reproduces the paper's printed K (:data:`mip_mj.paper.PAPER_K`,
@@ -69,6 +69,10 @@ class StateFeedback(Controller):
     def closed_loop_poles(self) -> np.ndarray:
         ev = np.linalg.eigvals(self.A - self.B @ self.K)
         return ev[np.argsort(ev.real)]
+
+    def small_signal(self) -> SmallSignal:
+        """u = −K e: already linear."""
+        return SmallSignal.static(self.K)
 
 
 @register("h2")

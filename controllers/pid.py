@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mip_mj.controllers.base import Controller, NonNegative, Positive, register
+from mip_mj.controllers.base import Controller, NonNegative, Positive, SmallSignal, register
 
 
 @register("pid")
@@ -56,13 +56,26 @@ class PidCascade(Controller):
         s[0], s[1], s[2], s[3] = phi_ref, self._z, t_mean, t_diff
         return u
 
-    def closed_loop_poles(self) -> np.ndarray:
-        """Poles of the unclipped cascade on the linear model, state [x; ∫e_x] (7 poles)."""
+    def _gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """Kx (2×6), Kz (2×1) of the unclipped cascade: u = −Kx e − Kz z, z = ∫e_x."""
         kp = self.k_pphi
         mean = np.array([kp * self.k_px, kp * self.k_dx, 0, 0, kp, self.k_dphi])
         yaw = np.array([0, 0, -self.k_ppsi, -self.k_dpsi, 0, 0])
-        Kx = -np.vstack([mean + yaw, mean - yaw])  # u = −Kx x − Kz z
+        Kx = -np.vstack([mean + yaw, mean - yaw])
         Kz = -np.array([[kp * self.k_ix], [kp * self.k_ix]])
+        return Kx, Kz
+
+    def small_signal(self) -> SmallSignal:
+        """The unclipped cascade at its period: z_{k+1} = z_k + dt e_x,k (forward Euler, as
+        :meth:`__call__`), u_k = −Kx e_k − Kz z_k."""
+        Kx, Kz = self._gains()
+        G = np.zeros((1, 6))
+        G[0, 0] = self.dt
+        return SmallSignal(Kx, Kz, np.eye(1), G)
+
+    def closed_loop_poles(self) -> np.ndarray:
+        """Poles of the unclipped cascade on the linear model, state [x; ∫e_x] (7 poles)."""
+        Kx, Kz = self._gains()
         Acl = np.zeros((7, 7))
         Acl[:6, :6] = self.A - self.B @ Kx
         Acl[:6, 6:] = -self.B @ Kz

@@ -11,7 +11,10 @@ For a matched uncertainty ξ with ‖ξ‖ ≤ α‖e‖ + β‖u_o‖ + ε (eq.
 V̇ = −eᵀQ_L e + sᵀ(ξ + u_sw) ≤ −eᵀQ_L e − k‖s‖ < 0. P is scaled so that the largest
 eigenvalue of Γ = 2BᵀPB is 1 (any positive scale of P is a Lyapunov matrix); s then has
 the units of a torque rate and ``boundary_layer`` δ is comparable between designs. With
-δ > 0, u_sw = −γ s/(‖s‖ + δ), the usual cure for chattering.
+δ > 0, u_sw = −γ s/(‖s‖ + δ), the usual cure for chattering. It does not vanish on or near
+the surface: for ‖s‖ ≪ δ it is the linear gain u_sw ≈ −(γ(0)/δ) s = −(γ(0)/δ) 2BᵀP e
+(:meth:`UnitVectorSMC.small_signal`), which adds to K and, sampled, can make the loop unstable
+(:mod:`mip_mj.sampled`).
 
 Reaching the surface s = 0 in finite time needs more than V̇ < 0: along the nominal
 closed loop ṡ = 2BᵀP A_o e + Γ(u_sw + ξ), so s·ṡ < 0 everywhere off the surface when
@@ -28,12 +31,20 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from mip_mj.controllers.base import Controller, Fraction, NonNegative, Positive, Weights, register
+from mip_mj.controllers.base import Controller, Fraction, NonNegative, Positive, SmallSignal, Weights, register
 from mip_mj.controllers.h2 import H2StateFeedback
 
 #: Default closed-loop poles (1/s) of the pole-placement gain for SMC alone: deliberately
 #: slow and well damped, as the paper's SMC-alone response (Fig. 4, settling in ~15 s).
 DEFAULT_POLES = (-0.6, -0.8, -1.0, -1.5, -3.0, -12.0)
+
+#: H₂-SMC's default boundary layer δ (N·m/s), chosen by the sampled-data analysis
+#: (:func:`mip_mj.sampled.sampling_aware_boundary_layer`): twice (a gain margin of 2 on the
+#: switching gain γ/δ) the smallest δ for which the small-signal loop, ZOH-sampled at 1 kHz,
+#: is Schur on all 256 corners of ±25 % on every Table 1 parameter (0.01048 → 0.02096),
+#: rounded up. Recompute: ``python -m mip_mj.analyze robustness --boundary-layer``. The
+#: paper's δ = 1e-3 is ``--set controller.params.boundary_layer=0.001`` (unstable on 96 corners).
+SAMPLING_AWARE_BOUNDARY_LAYER = 0.021
 
 
 class UnitVectorSMC(Controller):
@@ -65,7 +76,7 @@ class UnitVectorSMC(Controller):
             raise ValueError("the nominal gain K does not make A - B K Hurwitz")
         QL = np.asarray(Q_lyap, dtype=float)
         QL = QL * np.eye(6) if QL.ndim == 0 else (np.diag(QL) if QL.ndim == 1 else QL)
-        P = scipy.linalg.solve_continuous_lyapunov(self.A_o.T, -QL)
+        P = self.lyapunov(QL)
         gamma_eigs = np.linalg.eigvalsh(2 * self.B.T @ P @ self.B)
         self.P = P / gamma_eigs[-1]  # normalise: λ_max(2BᵀPB) = 1
         self.Q_lyap = QL / gamma_eigs[-1]
@@ -75,6 +86,10 @@ class UnitVectorSMC(Controller):
         self.boundary_layer = boundary_layer
         self._e = np.zeros(6)
         self._u = np.zeros(2)
+
+    def lyapunov(self, QL: np.ndarray) -> np.ndarray:
+        """P of A_oᵀP + PA_o = −Q_L (eq. 35), before scaling."""
+        return scipy.linalg.solve_continuous_lyapunov(self.A_o.T, -QL)
 
     # -- the sliding-mode quantities, for analysis and tests -------------------------------
     @property
@@ -113,9 +128,20 @@ class UnitVectorSMC(Controller):
         return u
 
     def closed_loop_poles(self) -> np.ndarray:
-        """Poles of the linear part A − BK (u_sw vanishes on the surface)."""
+        """Poles of the linear part A − BK alone (u_sw left out; near the surface it is the
+        gain of :meth:`small_signal`, which moves them)."""
         ev = np.linalg.eigvals(self.A_o)
         return ev[np.argsort(ev.real)]
+
+    def small_signal(self) -> SmallSignal:
+        """The law near e = 0. With s = S e (eq. 38) and γ(‖e‖) = (α‖e‖ + ε + k)/(1 − β),
+        u_sw = −γ(‖e‖) s/(‖s‖ + δ) (eq. 39 with a boundary layer) has, at e = 0, the
+        derivative −(γ(0)/δ) S: the ‖s‖ in the denominator and the α‖e‖ in γ only add terms
+        of second order in e. So for ‖s‖ ≪ δ, u = u_eq + u_sw ≈ −(K + (γ(0)/δ) S) e
+        (eqs. 33, 45), γ(0) = (ε + k)/(1 − β). δ = 0 is a relay: no small-signal gain."""
+        if self.boundary_layer <= 0:
+            raise ValueError("boundary_layer = 0: u_sw is a relay (unit vector), with no small-signal gain")
+        return SmallSignal.static(self.K + self.gain(0.0) / self.boundary_layer * self.S)
 
 
 @register("smc")
@@ -139,6 +165,7 @@ class H2SlidingMode(UnitVectorSMC):
     (eq. 45, the weights of :class:`controllers.h2.H2StateFeedback`) plus eq. 39's u_sw."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, dt: float, Q: Weights | None = None,
-                 R: Weights | None = None, **smc) -> None:
+                 R: Weights | None = None, boundary_layer: NonNegative = SAMPLING_AWARE_BOUNDARY_LAYER,
+                 **smc) -> None:
         h2 = H2StateFeedback(A, B, dt, Q=Q, R=R)
-        super().__init__(A, B, dt, h2.K, **smc)
+        super().__init__(A, B, dt, h2.K, boundary_layer=boundary_layer, **smc)

@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from mip_mj.controllers.base import Controller, NonNegative, Positive, Weights, register
+from mip_mj.controllers.base import Controller, NonNegative, Positive, SmallSignal, Weights, register
 from mip_mj.controllers.h2 import PAPER_Q
 
 #: IBSMC sliding-motion poles (1/s) on the 8-state augmented model (8 − 2 = 6 poles).
@@ -128,6 +128,16 @@ class SurfaceSMC(Controller):
         Acl = self.Aa - self.Ba @ self.SB_inv @ (self.S @ self.Aa + self.k * self.S)
         ev = np.linalg.eigvals(Acl)
         return ev[np.argsort(ev.real)]
+
+    def small_signal(self) -> SmallSignal:
+        """Near s = 0 (‖s‖ ≪ δ) η s/(‖s‖ + δ) ≈ (η/δ) s, so u ≈ −(SB)⁻¹ (S A + (k + η/δ) S) [z; e]
+        = −L [z; e]; the integrators run as in :meth:`__call__`: z_{k+1} = z_k + dt C e_k."""
+        if self.boundary_layer <= 0:
+            raise ValueError("boundary_layer = 0: the reaching law is a relay, with no small-signal gain")
+        L = self.SB_inv @ (self.S @ self.Aa + (self.k + self.eta / self.boundary_layer) * self.S)
+        nz = len(self.integrate)
+        G = self.Aa[:nz, nz:] * self.dt
+        return SmallSignal(L[:, nz:], L[:, :nz], np.eye(nz), G)
 
     def sliding_poles(self) -> np.ndarray:
         """Poles of the sliding motion on s = 0 (n − m of them)."""

@@ -11,6 +11,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("mip_mj.run", "run one scenario, print its verdict, write its logs"),
     "sweep": ("mip_mj.sweep", "robustness sweep over parameter draws (local processes or Ray)"),
     "replay": ("mip_mj.replay", "open a logged episode (.mcap or .rrd) in the Rerun viewer"),
+    "analyze": ("mip_mj.analyze", "sampled-data analysis: spectral radius on the ±X % box's corners"),
     "report": ("mip_mj.report", "recompute the paper's figures and tables"),
     "bench": ("mip_mj.bench", "time the simulation loop against bare mj_step"),
 }

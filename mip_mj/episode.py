@@ -99,6 +99,8 @@ class Episode:
         self.dist = Disturbances(scenario.disturbances, model, n_ctrl * self.ratio,
                                  np.random.default_rng(seeds.disturbance))
         self.limit = scenario.actuator.torque_limit
+        self.delay = sim.control_delay
+        self.pending = np.zeros((self.delay, 2))  # commands k − d … k − 1, slot k mod d
         self.fall = scenario.success.fall_angle
         self.signal_names: tuple[str, ...] = ()
         self.traj = Trajectory.allocate(n_ctrl + 1, model.nq, (), seed=seed, params=params,
@@ -147,7 +149,9 @@ class Episode:
         return meas
 
     def act(self, cmd: np.ndarray, signals: np.ndarray | None = None) -> bool:
-        """Apply torques ``cmd`` [T1, T2] (N·m) from sample k to k + 1; False once ended."""
+        """Apply torques ``cmd`` [T1, T2] (N·m) from sample k to k + 1 (with a
+        ``sim.control_delay`` of d, apply the command of sample k − d, zero for k < d);
+        False once ended."""
         k, traj = self.k, self.traj
         traj.u_cmd[k] = cmd
         if signals is not None:
@@ -161,6 +165,11 @@ class Episode:
         if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):  # NaN fails too
             self.end("diverged", f"controller returned torque {T1:g}, {T2:g} at t = {t:.3f} s")
             return False
+        if self.delay:
+            slot = self.pending[k % self.delay]  # holds the command of sample k − d
+            held = slot.tolist()
+            slot[:] = (T1, T2)
+            T1, T2 = held
         limit = self.limit
         T1, T2 = min(max(T1, -limit), limit), min(max(T2, -limit), limit)  # saturation
         data, model, ratio, dist = self.data, self.model, self.ratio, self.dist

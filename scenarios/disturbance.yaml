@@ -12,7 +12,10 @@ seed: 0
 sim: {duration: 12.0}
 controller:
   name: h2smc
-  params: {epsilon: 0.75, k: 0.05, boundary_layer: 0.001}
+  # boundary_layer: the sampling-aware default 0.021 (controllers/smc.py, from
+  # python -m mip_mj.analyze robustness --boundary-layer). The paper's delta:
+  #   --set controller.params.boundary_layer=0.001  (unstable sampled loop on 96 of the 256 corners)
+  params: {epsilon: 0.75, k: 0.05}
 initial: {phi: 0.0872665}        # 5 deg tilt at start, as in nominal.yaml
 disturbances:
   - {target: wheel_torque, shape: pulse, magnitude: 1.0, start: 4.5, duration: 1.0, split: [0.5, 0.5]}

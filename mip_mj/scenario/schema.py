@@ -49,6 +49,9 @@ class Sim(_Strict):
     duration: PositiveFloat = 10.0
     timestep: PositiveFloat = 0.001  # physics step
     control_period: PositiveFloat = 0.001  # zero-order hold between controller calls
+    #: computation delay in control periods: the torque applied during period k is the
+    #: command computed at k − control_delay (zero before that)
+    control_delay: Annotated[int, Field(ge=0, le=1000)] = 0
 
     @model_validator(mode="after")
     def _check(self) -> Sim:

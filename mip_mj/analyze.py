@@ -1,0 +1,108 @@
+"""``python -m mip_mj.analyze SCENARIO [--set K=V ...] [--json] [--boundary-layer]``: the
+sampled-data analysis of the scenario's controller on the linear model (:mod:`mip_mj.sampled`).
+
+Prints the spectral radius ρ of the small-signal loop, zero-order-hold sampled at the
+control period with ``sim.control_delay``, at nominal and on every corner of the scenario's
+±fraction box (the sweep section's, else ``robot.randomize``), and lists the corners
+predicted to fail (ρ ≥ 1). ``--boundary-layer`` also prints the sampling-aware boundary
+layer of the controller (:func:`mip_mj.sampled.sampling_aware_boundary_layer`). Exit code 0
+when the loop is Schur on every corner, 1 when some corner is predicted to fail, 2 for bad
+input (including a controller with no small-signal law).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+import numpy as np
+
+from mip_mj import scenario as scenario_mod
+from mip_mj.run import design
+from mip_mj.sampled import GAIN_MARGIN, Analysis, analyse_law, box, sampling_aware_boundary_layer
+from mip_mj.scenario import Scenario, ScenarioError
+
+
+def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", help="scenario YAML file, or a shipped scenario's name (--list)")
+    p.add_argument("--list", action=scenario_mod.ListShipped)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set controller.params.boundary_layer=0.001")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--boundary-layer", action="store_true",
+                   help=f"also compute the sampling-aware boundary layer (gain margin {GAIN_MARGIN:g})")
+    return p.parse_args(argv)
+
+
+def analyse(sc: Scenario) -> Analysis:
+    """The scenario's analysis; ScenarioError when its controller has no small-signal law."""
+    try:
+        law = design(sc).small_signal()
+    except (ValueError, NotImplementedError) as e:
+        raise ScenarioError(f"{sc.source}: controller: {e}") from None
+    return analyse_law(law, box(sc), sc.sim.control_period, sc.sim.control_delay)
+
+
+def record(sc: Scenario, an: Analysis) -> dict[str, Any]:
+    """The analysis as a JSON-ready dict (corners: index, factors, ρ, predicted failure)."""
+    failing = set(an.failing)
+    return {"scenario": sc.name, "source": sc.source, "controller": sc.controller.name,
+            "params": sc.controller.params, "control_period": an.dt, "control_delay": an.delay,
+            "fraction": an.box.fraction, "names": list(an.box.names), "nominal_rho": an.nominal_rho,
+            "max_rho": an.max_rho, "failing": an.failing, "schur": an.schur,
+            "corners": [{"index": c.index, "factors": c.factors, "rho": r, "fails": i in failing}
+                        for i, (c, r) in enumerate(zip(an.box.corners, an.rho, strict=True))]}
+
+
+def corner_label(factors: dict[str, float]) -> str:
+    """``M_b+ M_w− ...``: which side of nominal each parameter is on."""
+    return " ".join(f"{k}{'+' if v > 1 else '−'}" for k, v in factors.items())
+
+
+def text(sc: Scenario, an: Analysis) -> str:
+    rho = np.array(an.rho or (an.nominal_rho,))
+    params = ", ".join(f"{k}={v}" for k, v in sc.controller.params.items()) or "defaults"
+    lines = [f"scenario   {sc.name}  ({sc.source})",
+             f"controller {sc.controller.name} ({params}); control period {1e3 * an.dt:g} ms, "
+             f"delay {an.delay} period(s)",
+             f"box        ±{100 * an.box.fraction:g} % on {', '.join(an.box.names)}: {len(an.rho)} corners"
+             if an.rho else "box        none (no sweep section, no robot.randomize): the nominal robot only",
+             "spectral radius of the ZOH-sampled small-signal loop (Schur when < 1)",
+             f"  nominal                 {an.nominal_rho:.4f}",
+             f"  corners min/median/max  {rho.min():.4f} / {np.median(rho):.4f} / {rho.max():.4f}",
+             f"verdict    {'Schur' if an.schur else 'UNSTABLE'}: "
+             f"{len(an.failing)}/{len(an.rho)} corners predicted to fail"]
+    lines += [f"  #{i:<4d} ρ = {an.rho[i]:.4f}  {corner_label(an.box.corners[i].factors)}" for i in an.failing]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.analyze") -> int:
+    args = parse_args(argv, prog)
+    try:
+        sc = scenario_mod.load(args.scenario, args.set)
+        an = analyse(sc)
+        rec = record(sc, an)
+        if args.boundary_layer:
+            try:
+                rec["sampling_aware_boundary_layer"] = sampling_aware_boundary_layer(sc)
+            except ValueError as e:
+                raise ScenarioError(f"{sc.source}: controller.params.boundary_layer: {e}") from None
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(rec, indent=2))
+    else:
+        print(text(sc, an))
+        if args.boundary_layer:
+            print(f"sampling-aware boundary_layer {rec['sampling_aware_boundary_layer']:.6g} "
+                  f"(Schur on every corner with the switching gain ×{GAIN_MARGIN:g})")
+    return 0 if an.schur else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
