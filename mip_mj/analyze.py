@@ -75,7 +75,8 @@ def text(sc: Scenario, an: Analysis) -> str:
              f"  nominal                 {an.nominal_rho:.4f}",
              f"  corners min/median/max  {rho.min():.4f} / {np.median(rho):.4f} / {rho.max():.4f}",
              f"verdict    {'Schur' if an.schur else 'UNSTABLE'}: "
-             f"{len(an.failing)}/{len(an.rho)} corners predicted to fail"]
+             + (f"{len(an.failing)}/{len(an.rho)} corners predicted to fail" if an.rho else
+                f"the nominal robot is predicted to {'hold' if an.schur else 'fail'}")]
     lines += [f"  #{i:<4d} ρ = {an.rho[i]:.4f}  {corner_label(an.box.corners[i].factors)}" for i in an.failing]
     return "\n".join(lines)
 

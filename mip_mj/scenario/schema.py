@@ -164,6 +164,9 @@ class Sweep(_Strict):
     min_success_rate: Annotated[float, Field(ge=0, le=1)] = 1.0
     max_p95_abs_phi_deg: PositiveFloat | None = None
     max_p95_settling_time: PositiveFloat | None = None
+    #: N·m/s: no episode's chattering (total variation of the applied torques per second) above
+    #: this; a sampled-data limit cycle is 100–1000× the 0.2–0.6 of a quiet episode
+    max_chattering: PositiveFloat | None = None
     keep_worst: Annotated[int, Field(ge=0)] = 3
 
 

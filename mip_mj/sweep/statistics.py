@@ -45,6 +45,9 @@ def summarize(rows: list[dict[str, Any]], sweep: Sweep, n: int) -> dict[str, Any
     if sweep.max_p95_settling_time is not None:
         checks["p95_settling_time"] = (p95_ts, sweep.max_p95_settling_time,
                                        p95_ts is not None and p95_ts <= sweep.max_p95_settling_time)
+    if sweep.max_chattering is not None:
+        tv = max((math.inf if r.get("chattering") is None else r["chattering"] for r in rows), default=math.inf)
+        checks["max_chattering"] = (tv, sweep.max_chattering, tv <= sweep.max_chattering)
     wall = [r["wall_s"] for r in rows if "wall_s" in r]
     return {
         "episodes": len(rows), "planned": n, "complete": len(rows) == n,
