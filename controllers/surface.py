@@ -1,4 +1,4 @@
-"""Sliding mode control on a designed linear sliding surface: Optimal SMC and IBSMC.
+"""Sliding mode control on a designed linear sliding surface: Optimal SMC and integral SMC.
 
 Both put the system in regular form (Utkin): an orthogonal T with T B = [0; B2] splits the
 state into x1 (n − m, unactuated directions) and x2 (m, actuated). The surface
@@ -13,12 +13,12 @@ motion. On the linear model the closed loop has the n − m sliding poles and m 
 - **Optimal SMC** (Table 2's "optimal sliding mode control"): M from the LQR of the
   reduced system for the cost ∫ xᵀQx dt on the surface (Utkin & Young 1978), Q in the
   original coordinates (default: the paper's H₂ weights).
-- **IBSMC** (integral backstepping SMC, after Adhikary & Mahanta 2013, ref. [8], who wrote
-  it for a cart–pendulum): the state is augmented with the integrals of the position and
-  heading errors, the first variables of the backstepping chain ∫e_x → x → φ → φ̇. On a
-  linear model each backstepping step is a linear virtual control, so the recursion ends in a
-  linear surface on the augmented state; here it is placed directly by pole placement of the
-  sliding motion (``poles``), and the reaching law is the backstepping's last step.
+- **Integral SMC** (registry name ``ibsmc``, kept because it stands in for Table 2's
+  "IBSMC" row): the state is augmented with the integrals of the position and heading
+  errors, and the sliding surface on the 8-state augmented model is placed by pole placement
+  of its sliding motion (``poles``), with the reaching law above. It is *not* the integral
+  backstepping SMC of ref. [8] (Adhikary & Mahanta 2013, a cart–pendulum): there is no
+  backstepping recursion, no virtual controls and no backstepping Lyapunov design here.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ import scipy.signal
 from mip_mj.controllers.base import Controller, NonNegative, Positive, SmallSignal, Weights, register
 from mip_mj.controllers.h2 import PAPER_Q
 
-#: IBSMC sliding-motion poles (1/s) on the 8-state augmented model (8 − 2 = 6 poles).
+#: Integral SMC sliding-motion poles (1/s) on the 8-state augmented model (8 − 2 = 6 poles).
 IBSMC_POLES = (-0.8, -1.0, -1.2, -1.5, -2.5, -3.0)
 
 
@@ -173,9 +173,10 @@ class OptimalSMC(SurfaceSMC):
 
 
 @register("ibsmc")
-class IntegralBacksteppingSMC(SurfaceSMC):
-    """IBSMC adapted to this robot (module docstring): integral of the x and ψ errors,
-    sliding motion placed at ``poles``, reaching law k s + η s/(‖s‖ + δ)."""
+class IntegralSMC(SurfaceSMC):
+    """Integral SMC with a pole-placed surface (module docstring; registry name ``ibsmc``):
+    integral of the x and ψ errors, sliding motion placed at ``poles``, reaching law
+    k s + η s/(‖s‖ + δ). Not a backstepping design."""
 
     def __init__(self, A: np.ndarray, B: np.ndarray, dt: float, poles: Sequence[float] = IBSMC_POLES,
                  k: Positive = 5.0, eta: NonNegative = 0.05, boundary_layer: NonNegative = 0.05) -> None:
@@ -183,3 +184,7 @@ class IntegralBacksteppingSMC(SurfaceSMC):
         S = placed_surface(Aa, Ba, poles)
         super().__init__(A, B, dt, S, k, eta, boundary_layer, integrate=(0, 2))
         self.poles = tuple(poles)
+
+
+#: The class's former name (it promised a backstepping design it never was); kept for imports.
+IntegralBacksteppingSMC = IntegralSMC

@@ -38,7 +38,7 @@ def test_discrete_design_is_dlqr_of_the_sampled_cost_and_schur():
     ctrl = controllers.make("h2smc_discrete", A, B, DT)
     Phi, Gam = discretize(A, B, DT)
     Qd, Rd, Nd = sampled_cost(A, B, Q, R, DT)
-    K, S, E = control.dlqr(Phi, Gam, Qd, Rd, Nd)
+    K, _, E = control.dlqr(Phi, Gam, Qd, Rd, Nd)
     assert np.allclose(ctrl.K, K, rtol=1e-9, atol=1e-9)
     P = scipy.linalg.solve_discrete_are(Phi, Gam, Qd, Rd, s=Nd)  # independent Riccati solve
     assert np.allclose(np.linalg.solve(Rd + Gam.T @ P @ Gam, Gam.T @ P @ Phi + Nd.T), K, rtol=1e-6, atol=1e-8)

@@ -3,12 +3,13 @@
 import re
 
 from mip_mj import report
+from mip_mj.report.responses import TABLE2_ROWS
 
 
 def test_report_quick(tmp_path):
     numbers = report.build(tmp_path, quick=True)
     md = (tmp_path / "report.md").read_text()
-    for label in ("IBSMC", "Optimal SMC", "H₂ SMC"):
+    for _, label in TABLE2_ROWS:
         row = next(line for line in md.splitlines() if line.startswith(f"| {label} |"))
         cells = row.strip("|").split("|")
         assert len(cells) == 7
@@ -21,5 +22,12 @@ def test_report_quick(tmp_path):
         assert f"({fig}.png)" in md
     # the numbers are computed: the H2 gain is the paper's within 1e-3, Table 2 from the metrics
     assert abs(numbers["K"][0][4] - (-5.3592)) < 1e-3
-    assert set(numbers["table2"]) == {"ibsmc", "optimal_smc", "h2smc", "smc"}
+    assert set(numbers["table2"]) == {"ibsmc", "optimal_smc", "h2smc", "h2", "smc"}
+    assert 0 <= numbers["table2_ordering_kept"] <= 4 and "Ranking, fastest first" in md
+    # the sampled-data section: predicted beside observed, on the quick subset of corners
+    paper, default = numbers["sampling"]["paper"], numbers["sampling"]["default"]
+    assert paper["corners"] == 4 and paper["predicted_failing"] >= 1
+    assert default["predicted_failing"] == 0 and default["counts"]["holds"] == 4
+    assert paper["agree"] == 4, paper
+    assert "Sampled-data design on the 256 corners" in md
     assert numbers["fig8"]["runs"]["nominal"] == "ok"

@@ -37,7 +37,7 @@ def linear_model() -> Section:
                   f"0, 0, 0, 0, ±{PAPER_UNSTABLE_POLE}"]]),
              "", f"The paper's ±{PAPER_UNSTABLE_POLE} s⁻¹ does not follow from its own Table 1 and eqs. 21–28: "
              f"they give a2 = {c.a2:.2f} s⁻², so ±√a2 = ±{np.sqrt(c.a2):.4f} s⁻¹; ±{PAPER_UNSTABLE_POLE} would need "
-             f"a2 = {PAPER_UNSTABLE_POLE ** 2:.2f}. (The paper's eqs. 16 and 27 also misprint b5's numerator; "
+             f"a2 = {PAPER_UNSTABLE_POLE ** 2:.2f}. (Eqs. 16 and 27 as printed give the b5 above; "
              "the two denominators of eqs. 21 and 22 are the same number.)", ""]
     return Section(lines, {"linear": numbers})
 

@@ -22,7 +22,8 @@ from mip_mj.summary import fmt
 from mip_mj.trajectory import Trajectory
 
 #: Table 2's rows (controller registry name, label) and columns (metric key, header).
-TABLE2_ROWS = (("ibsmc", "IBSMC"), ("optimal_smc", "Optimal SMC"), ("h2smc", "H₂ SMC"))
+TABLE2_ROWS = (("ibsmc", "Integral SMC, pole-placed surface (paper: IBSMC)"), ("optimal_smc", "Optimal SMC"),
+               ("h2smc", "H₂ SMC"))
 TABLE2_KEYS = (("position_settling_time", "x t_s [s]"), ("position_rise_time", "x t_r [s]"),
                ("position_overshoot_pct", "x M_p [%]"), ("phi_settling_time", "φ t_s [s]"),
                ("phi_rise_time", "φ t_r [s]"))
@@ -123,33 +124,64 @@ def disturbance_rejection(out: Path, quick: bool) -> Section:
     return Section(lines, {"fig9": od.metrics})
 
 
-def table2(quick: bool, smc_run: Trajectory) -> Section:
-    """Table 2: the tracking scenario's metrics for IBSMC, optimal SMC and H₂-SMC (8 s quick,
-    30 s otherwise), each beside the paper's value, and SMC alone from ``smc_run`` (the
-    Figs. 4–7 run) beside the Section IV text. Numbers: ``"table2"``."""
+def _ranking(values: dict[str, float | None]) -> list[str]:
+    """Names, best (smallest) first; an unset value (never settled) last."""
+    return sorted(values, key=lambda n: (values[n] is None, values[n] if values[n] is not None else 0.0))
+
+
+def ordering(table: dict[str, dict], labels: dict[str, str]) -> tuple[list[str], int]:
+    """Per timing column of Table 2: the paper's ranking of its three rows and this project's
+    ranking of the same three (and of H₂ alone beside them). Returns the lines and how many
+    columns keep the paper's ranking of its three rows."""
+    lines, kept = [], 0
+    paper_rows = [name for name, _ in TABLE2_ROWS]
+    for key, header in TABLE2_KEYS:
+        if key == "position_overshoot_pct":
+            continue
+        paper = _ranking({n: PAPER_TABLE2[n].get(key) for n in paper_rows})
+        here = _ranking({n: table[n][key] for n in paper_rows})
+        with_h2 = _ranking({n: table[n][key] for n in (*paper_rows, "h2")})
+        kept += paper == here
+        lines.append(f"- {header}: paper {' < '.join(labels[n] for n in paper)}; here "
+                     f"{' < '.join(labels[n] for n in here)} ({'same' if paper == here else 'different'}); "
+                     f"with H₂ alone: {' < '.join(labels[n] for n in with_h2)}")
+    return lines, kept
+
+
+def table2(quick: bool) -> Section:
+    """Table 2: the tracking scenario's metrics for integral SMC (the paper's IBSMC row),
+    optimal SMC and H₂-SMC, each beside the paper's value, H₂ alone (no paper row), and SMC
+    alone beside the Section IV text, all on the same run length (8 s quick, 30 s otherwise),
+    and the ranking of each timing column against the paper's. Numbers: ``"table2"``."""
+    seconds = 8 if quick else 30
     duration = duration_overrides(quick, 8, 30)
     rows, table = [], {}
-    for name, label in TABLE2_ROWS:
+    for name, label in (*TABLE2_ROWS, ("h2", "H₂ alone"), ("smc", "SMC alone")):
         sc = load("tracking", controller_overrides(name) + duration)
         m = evaluate(sc, simulate(sc)).metrics
         table[name] = m
-        paper = PAPER_TABLE2[name]
+        if name == "smc":
+            continue
+        paper = PAPER_TABLE2.get(name, {})
         cells = [label] + [f"{fmt(m[key])} ({fmt(paper.get(key))})" for key, _ in TABLE2_KEYS]
         cells.append(f"{m['phi_min_deg']:.2f} to {m['phi_max_deg']:.2f} "
-                     f"({paper['phi_min_deg']} to {paper['phi_max_deg']})")
+                     f"({paper.get('phi_min_deg', '—')} to {paper.get('phi_max_deg', '—')})")
         rows.append(cells)
-    sm = evaluate(load("tracking", controller_overrides("smc") + duration), smc_run).metrics
-    table["smc"] = sm
+    sm = table["smc"]
     paper_smc = PAPER_TABLE2["smc"]
+    labels = {"ibsmc": "integral SMC", "optimal_smc": "Optimal SMC", "h2smc": "H₂-SMC", "h2": "H₂ alone"}
+    order, kept = ordering(table, labels)
     lines = ["## Table 2", "", "Each cell: computed here (the paper's value). Tracking scenario as for Figs. 4–7, run "
-             "30 s; metrics as defined in `mip_mj/metrics.py` (2 % settling band, 10–90 % rise time; the pendulum's "
-             "rise time is to its first peak).", "",
+             f"{seconds} s for every row; metrics as defined in `mip_mj/metrics.py` (2 % settling band, 10–90 % "
+             "rise time; the pendulum's rise time is to its first peak). The paper's IBSMC row is compared with an "
+             "integral SMC on a pole-placed surface (`ibsmc`; not a backstepping design).", "",
              md_table(["controller", *[k for _, k in TABLE2_KEYS], "φ deviation [deg]"], rows), "",
-             "SMC alone (Section IV text; the paper gives settling times only): position t_s "
+             f"SMC alone (Section IV text; the paper gives settling times only), {seconds} s run: position t_s "
              f"{fmt(sm['position_settling_time'])} s (paper {paper_smc['position_settling_time']:g} s), "
              f"pendulum t_s {fmt(sm['phi_settling_time'])} s (paper {paper_smc['phi_settling_time']:g} s).", "",
+             f"Ranking, fastest first (computed from the table): the paper's ordering of its three rows holds on "
+             f"{kept} of {len(order)} timing columns here.", "", *order, "",
              "Why the numbers differ from the paper's: its IBSMC and optimal-SMC rows come from other papers' designs "
              "and robots ([8] is a cart–pendulum), its step size and initial condition are not given, and its own "
-             "model numbers differ from its Table 1. The comparison that holds here is the ordering on the same "
-             "robot, step and torque limit.", ""]
-    return Section(lines, {"table2": table})
+             "model numbers differ from its Table 1.", ""]
+    return Section(lines, {"table2": table, "table2_ordering_kept": kept})
