@@ -203,15 +203,20 @@ def test_every_controller_balances_the_robot_and_tracks_a_step(name):
 
 
 def test_h2smc_rejects_a_covered_matched_pulse_better_than_h2_alone():
+    """On the nominal robot: the paper's δ = 1e-3 by more than 20 %, the sampling-aware default
+    δ (a weaker switching gain γ/δ, chosen for the ±25 % box) by less, but still better."""
     pulse = {"target": "wheel_torque", "shape": "pulse", "magnitude": 1.0, "start": 4.5, "duration": 1.0}
     runs = {n: _mujoco_run(n, disturbances=[pulse], reference={}) for n in ("h2", "h2smc")}
+    runs["paper"] = _mujoco_run("h2smc", disturbances=[pulse], reference={},
+                                controller={"name": "h2smc", "params": {"boundary_layer": 0.001}})
     smc = controllers.make("h2smc", A, B, DT)
     assert smc.gain(0.0) > np.hypot(0.5, 0.5)  # ε + k covers the 1 N·m (0.5 per wheel) pulse
     for tr in runs.values():
         assert tr.status == "ok", tr.reason
         assert abs(tr.state[-1, 0]) < 0.05  # recovers its position after the pulse
     dev = {n: np.abs(tr.state[:, 0]).max() for n, tr in runs.items()}
-    assert dev["h2smc"] < 0.8 * dev["h2"]
+    assert dev["paper"] < 0.8 * dev["h2"]
+    assert dev["paper"] < dev["h2smc"] < dev["h2"]
 
 
 PLUGIN_PYPROJECT = """

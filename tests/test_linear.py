@@ -51,3 +51,15 @@ def test_state_space_structure_and_poles():
     # Table 1 gives 12.167 1/s, not the paper's printed 10.9719 (a2 would need to be 120.38)
     assert poles.real.max() == pytest.approx(12.1669, abs=1e-4)
     assert abs(poles.real.max() - PAPER_UNSTABLE_POLE) > 1.0
+
+
+def test_b5_is_eq_27_as_printed():
+    """Eq. 27 as the paper prints it, [M_b R² + 2M_w R² + 2I_a] + M_b h R over
+    [(M_b + 2M_w)R² + 2I_a] I_x + 2 M_b h² (M_w R² + I_a), is the b5 used here (no misprint)."""
+    from mip_mj.linear import coefficients
+    from mip_mj.params import NOMINAL
+
+    for p in (NOMINAL, NOMINAL.randomized(5)):
+        num = p.M_b * p.R**2 + 2 * p.M_w * p.R**2 + 2 * p.I_a + p.M_b * p.h * p.R
+        den = ((p.M_b + 2 * p.M_w) * p.R**2 + 2 * p.I_a) * p.I_x + 2 * p.M_b * p.h**2 * (p.M_w * p.R**2 + p.I_a)
+        assert abs(coefficients(p).b5 - num / den) < 1e-9 * abs(num / den)
