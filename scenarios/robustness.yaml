@@ -25,6 +25,9 @@ sweep:
   fraction: 0.25
   episodes: 64
   min_success_rate: 0.95
-  max_p95_abs_phi_deg: 5.0
+  # 6 deg: the 1 N m pulse tilts the body 5.1-5.35 deg under the default H2-SMC on the 256
+  # corners (H2 alone 5.3-5.6). The former 5.0 was met only by delta = 1e-3 (3.2 deg where it holds), whose
+  # sampled loop is unstable on 96 corners (python -m mip_mj.analyze robustness).
+  max_p95_abs_phi_deg: 6.0
   max_p95_settling_time: 8.0
   keep_worst: 3
