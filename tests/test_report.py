@@ -22,8 +22,8 @@ def test_report_quick(tmp_path):
         assert f"({fig}.png)" in md
     # the numbers are computed: the H2 gain is the paper's within 1e-3, Table 2 from the metrics
     assert abs(numbers["K"][0][4] - (-5.3592)) < 1e-3
-    assert set(numbers["table2"]) == {"ibsmc", "optimal_smc", "h2smc", "h2", "smc"}
-    assert 0 <= numbers["table2_ordering_kept"] <= 4 and "Ranking, fastest first" in md
+    assert set(numbers["table2"]) == {"ibsmc", "optimal_smc", "h2smc", "h2smc_paper", "h2", "smc"}
+    assert all(0 <= k <= 4 for k in numbers["table2_ordering_kept"].values()) and "Ranking, fastest first" in md
     # the sampled-data section: predicted beside observed, on the quick subset of corners
     paper, default = numbers["sampling"]["paper"], numbers["sampling"]["default"]
     assert paper["corners"] == 4 and paper["predicted_failing"] >= 1

@@ -23,7 +23,10 @@ from mip_mj.trajectory import Trajectory
 
 #: Table 2's rows (controller registry name, label) and columns (metric key, header).
 TABLE2_ROWS = (("ibsmc", "Integral SMC, pole-placed surface (paper: IBSMC)"), ("optimal_smc", "Optimal SMC"),
-               ("h2smc", "H₂ SMC"))
+               ("h2smc", "H₂ SMC, sampling-aware δ (default)"))
+#: Rows beside the paper's: its H₂-SMC with its own δ = 1e-3, H₂ alone, SMC alone (text only).
+EXTRA_ROWS = (("h2smc_paper", "H₂ SMC, paper's δ = 1e-3"), ("h2", "H₂ alone"), ("smc", "SMC alone"))
+PAPER_DELTA = ["controller.name=h2smc", "controller.params={boundary_layer: 0.001}"]
 TABLE2_KEYS = (("position_settling_time", "x t_s [s]"), ("position_rise_time", "x t_r [s]"),
                ("position_overshoot_pct", "x M_p [%]"), ("phi_settling_time", "φ t_s [s]"),
                ("phi_rise_time", "φ t_r [s]"))
@@ -129,18 +132,20 @@ def _ranking(values: dict[str, float | None]) -> list[str]:
     return sorted(values, key=lambda n: (values[n] is None, values[n] if values[n] is not None else 0.0))
 
 
-def ordering(table: dict[str, dict], labels: dict[str, str]) -> tuple[list[str], int]:
-    """Per timing column of Table 2: the paper's ranking of its three rows and this project's
-    ranking of the same three (and of H₂ alone beside them). Returns the lines and how many
-    columns keep the paper's ranking of its three rows."""
+def ordering(table: dict[str, dict], labels: dict[str, str], h2smc: str) -> tuple[list[str], int]:
+    """Per timing column of Table 2: the paper's ranking of its three rows against this
+    project's ranking of the same three, with ``h2smc`` (a key of ``table``) as the H₂-SMC
+    row, and with H₂ alone beside them. Returns the lines and how many columns keep the
+    paper's ranking."""
     lines, kept = [], 0
     paper_rows = [name for name, _ in TABLE2_ROWS]
+    ours = [h2smc if n == "h2smc" else n for n in paper_rows]
     for key, header in TABLE2_KEYS:
         if key == "position_overshoot_pct":
             continue
-        paper = _ranking({n: PAPER_TABLE2[n].get(key) for n in paper_rows})
-        here = _ranking({n: table[n][key] for n in paper_rows})
-        with_h2 = _ranking({n: table[n][key] for n in (*paper_rows, "h2")})
+        paper = [ours[paper_rows.index(n)] for n in _ranking({n: PAPER_TABLE2[n].get(key) for n in paper_rows})]
+        here = _ranking({n: table[n][key] for n in ours})
+        with_h2 = _ranking({n: table[n][key] for n in (*ours, "h2")})
         kept += paper == here
         lines.append(f"- {header}: paper {' < '.join(labels[n] for n in paper)}; here "
                      f"{' < '.join(labels[n] for n in here)} ({'same' if paper == here else 'different'}); "
@@ -156,21 +161,24 @@ def table2(quick: bool) -> Section:
     seconds = 8 if quick else 30
     duration = duration_overrides(quick, 8, 30)
     rows, table = [], {}
-    for name, label in (*TABLE2_ROWS, ("h2", "H₂ alone"), ("smc", "SMC alone")):
-        sc = load("tracking", controller_overrides(name) + duration)
+    for name, label in (*TABLE2_ROWS, *EXTRA_ROWS):
+        sets = PAPER_DELTA if name == "h2smc_paper" else controller_overrides(name)
+        sc = load("tracking", sets + duration)
         m = evaluate(sc, simulate(sc)).metrics
         table[name] = m
         if name == "smc":
             continue
-        paper = PAPER_TABLE2.get(name, {})
+        paper = PAPER_TABLE2.get("h2smc" if name == "h2smc_paper" else name, {})
         cells = [label] + [f"{fmt(m[key])} ({fmt(paper.get(key))})" for key, _ in TABLE2_KEYS]
         cells.append(f"{m['phi_min_deg']:.2f} to {m['phi_max_deg']:.2f} "
                      f"({paper.get('phi_min_deg', '—')} to {paper.get('phi_max_deg', '—')})")
         rows.append(cells)
     sm = table["smc"]
     paper_smc = PAPER_TABLE2["smc"]
-    labels = {"ibsmc": "integral SMC", "optimal_smc": "Optimal SMC", "h2smc": "H₂-SMC", "h2": "H₂ alone"}
-    order, kept = ordering(table, labels)
+    labels = {"ibsmc": "integral SMC", "optimal_smc": "Optimal SMC", "h2smc": "H₂-SMC (default δ)",
+              "h2smc_paper": "H₂-SMC (δ = 1e-3)", "h2": "H₂ alone"}
+    order, kept = ordering(table, labels, "h2smc_paper")
+    order_default, kept_default = ordering(table, labels, "h2smc")
     lines = ["## Table 2", "", "Each cell: computed here (the paper's value). Tracking scenario as for Figs. 4–7, run "
              f"{seconds} s for every row; metrics as defined in `mip_mj/metrics.py` (2 % settling band, 10–90 % "
              "rise time; the pendulum's rise time is to its first peak). The paper's IBSMC row is compared with an "
@@ -179,9 +187,11 @@ def table2(quick: bool) -> Section:
              f"SMC alone (Section IV text; the paper gives settling times only), {seconds} s run: position t_s "
              f"{fmt(sm['position_settling_time'])} s (paper {paper_smc['position_settling_time']:g} s), "
              f"pendulum t_s {fmt(sm['phi_settling_time'])} s (paper {paper_smc['phi_settling_time']:g} s).", "",
-             f"Ranking, fastest first (computed from the table): the paper's ordering of its three rows holds on "
-             f"{kept} of {len(order)} timing columns here.", "", *order, "",
+             "Ranking, fastest first (computed from the table). With the paper's design (δ = 1e-3) as the H₂-SMC "
+             f"row, the paper's ordering of its three rows holds on {kept} of {len(order)} timing columns here:", "",
+             *order, "", f"With the default sampling-aware δ as the H₂-SMC row, on {kept_default} of "
+             f"{len(order_default)}:", "", *order_default, "",
              "Why the numbers differ from the paper's: its IBSMC and optimal-SMC rows come from other papers' designs "
              "and robots ([8] is a cart–pendulum), its step size and initial condition are not given, and its own "
              "model numbers differ from its Table 1.", ""]
-    return Section(lines, {"table2": table, "table2_ordering_kept": kept})
+    return Section(lines, {"table2": table, "table2_ordering_kept": {"paper_delta": kept, "default": kept_default}})
