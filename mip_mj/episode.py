@@ -1,7 +1,8 @@
 """The simulation loop: one episode of a scenario on the MuJoCo robot → Trajectory.
 
 Physics runs at the model's timestep; the controller runs every ``sim.control_period``
-with its torques held in between (zero-order hold) and clipped to the actuator limit.
+with its torques held in between (zero-order hold) and clipped to the actuator limit; with
+``sim.control_delay`` = d each command is applied d control periods late (zero torque before).
 The episode is a pure function of (scenario, parameter set, seed).
 """
 
