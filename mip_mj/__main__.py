@@ -12,6 +12,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("mip_mj.sweep", "robustness sweep over parameter draws (local processes or Ray)"),
     "falsify": ("mip_mj.falsify", "worst-case search of the parameter box for the smallest robustness margin"),
     "replay": ("mip_mj.replay", "open a logged episode (.mcap or .rrd) in the Rerun viewer"),
+    "analyze": ("mip_mj.analyze", "sampled-data analysis: spectral radius on the ±X % box's corners"),
     "report": ("mip_mj.report", "recompute the paper's figures and tables"),
     "bench": ("mip_mj.bench", "time the simulation loop against bare mj_step"),
 }

@@ -36,8 +36,9 @@ def test_a_one_sample_spike_is_clipped_and_annotated_and_noise_stays_flat():
 def test_report_figures_are_written_at_150_dpi_with_fallen_runs_apart(tmp_path):
     sc = load("tracking", ["sim.duration=3"])
     ok = simulate(sc)
-    fell = simulate(sc, sc.base_params().scaled(dict.fromkeys(TABLE1, 0.75)))
-    assert fell.status == "fallen"
+    paper_delta = load("tracking", ["sim.duration=3", "controller.params.boundary_layer=0.001"])
+    fell = simulate(paper_delta, sc.base_params().scaled(dict.fromkeys(TABLE1, 0.75)))
+    assert fell.status == "fallen"  # the paper's δ = 1e-3 at 1 kHz loses this corner
     scd = load("disturbance", ["sim.duration=6"])
     win = disturbance_windows(scd.disturbances, 6.0)
     states_figure(tmp_path / "s.png", "states", ok, None, win)
