@@ -7,10 +7,13 @@ import importlib.metadata
 import inspect
 import typing
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
+
+from mip_mj.controllers import kernels
 
 #: Parameter types a controller's signature can use to declare its ranges (units go in the
 #: docstring or a ``Field(description=...)``); every parameter must also be finite.
@@ -19,6 +22,17 @@ Positive = Annotated[float, Field(gt=0)]
 Fraction = Annotated[float, Field(ge=0, lt=1)]
 #: A weight: a scalar (times I), a diagonal, or a full matrix.
 Weights = float | Sequence[float] | Sequence[Sequence[float]]
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """A controller's compiled law (:mod:`mip_mj.controllers.kernels`): the law number, its
+    parameters and its internal state (float64 arrays; ``state`` is the controller's own,
+    updated in place by each call)."""
+
+    law: int
+    params: np.ndarray
+    state: np.ndarray
 
 
 class Controller:
@@ -47,10 +61,31 @@ class Controller:
             raise ValueError(f"control period dt must be > 0, got {dt}")
         self.dt = float(dt)
         self.signals = np.zeros(len(self.signal_names))
+        self._u = np.zeros(2)
+        self._bound: Kernel | None = None
 
     def reset(self) -> None:
         """Clear internal state (integrators, filters) before an episode."""
         self.signals[:] = 0.0
+        self._bound = None
+
+    def compiled_law(self) -> Kernel | None:
+        """The compiled law this class's ``__call__`` runs (built-in controllers); None here."""
+        return None
+
+    def kernel(self) -> Kernel | None:
+        """The compiled form of this controller, for the compiled episode loop; None for a
+        Python controller, including a subclass that overrides a built-in's ``__call__``."""
+        compiled = type(self).__call__ is Controller.call_kernel
+        return self.compiled_law() if compiled else None
+
+    def call_kernel(self, t: float, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Wheel torques [T1, T2] (N·m) from :meth:`compiled_law` (built-ins' ``__call__``)."""
+        law = self._bound
+        if law is None:
+            law = self._bound = self.compiled_law()
+        kernels.control(law.law, t, x, r, law.params, law.state, self._u, self.signals)
+        return self._u
 
     def __call__(self, t: float, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         """Wheel torques [T1, T2] (N·m) at time t (s) for state x and reference r."""

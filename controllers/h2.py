@@ -13,7 +13,8 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg
 
-from mip_mj.controllers.base import Controller, Weights, register
+from mip_mj.controllers import kernels
+from mip_mj.controllers.base import Controller, Kernel, Weights, register
 
 #: Default weights: NOT printed by the paper (it gives no Q, R). Fitted so that eq. 46 on
 #: the Table 1 model reproduces the paper's printed K (:data:`mip_mj.paper.PAPER_K`,
@@ -58,13 +59,11 @@ class StateFeedback(Controller):
     def __init__(self, A: np.ndarray, B: np.ndarray, dt: float, K: np.ndarray) -> None:
         super().__init__(A, B, dt)
         self.K = np.asarray(K, dtype=float)
-        self._u = np.zeros(2)
 
-    def __call__(self, t: float, x: np.ndarray, r: np.ndarray) -> np.ndarray:
-        u = self._u
-        np.matmul(self.K, r - x, out=u)
-        self.signals[:] = u
-        return u
+    __call__ = Controller.call_kernel  # kernels.state_feedback
+
+    def compiled_law(self) -> Kernel:
+        return Kernel(kernels.STATE_FEEDBACK, kernels.pack(self.K), np.zeros(0))
 
     def closed_loop_poles(self) -> np.ndarray:
         ev = np.linalg.eigvals(self.A - self.B @ self.K)

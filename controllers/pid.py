@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from mip_mj.controllers.base import Controller, NonNegative, Positive, register
+from mip_mj.controllers import kernels
+from mip_mj.controllers.base import Controller, Kernel, NonNegative, Positive, register
 
 
 @register("pid")
@@ -33,28 +34,18 @@ class PidCascade(Controller):
         self.k_pphi, self.k_dphi = k_pphi, k_dphi
         self.k_ppsi, self.k_dpsi = k_ppsi, k_dpsi
         self.max_tilt = max_tilt
-        self._z = 0.0
-        self._u = np.zeros(2)
+        self._z = np.zeros(1)  # ∫e_x, m·s
 
     def reset(self) -> None:
         super().reset()
-        self._z = 0.0
+        self._z[:] = 0.0
 
-    def __call__(self, t: float, x: np.ndarray, r: np.ndarray) -> np.ndarray:
-        ex, exd = x[0] - r[0], x[1] - r[1]
-        phi_ref = -(self.k_px * ex + self.k_dx * exd + self.k_ix * self._z)
-        if abs(phi_ref) < self.max_tilt:
-            self._z += ex * self.dt  # anti-windup: integrate only while unclipped
-        else:
-            phi_ref = float(np.clip(phi_ref, -self.max_tilt, self.max_tilt))
-        t_mean = self.k_pphi * (x[4] - r[4] - phi_ref) + self.k_dphi * (x[5] - r[5])
-        t_diff = -2.0 * (self.k_ppsi * (x[2] - r[2]) + self.k_dpsi * (x[3] - r[3]))
-        u = self._u
-        u[0] = t_mean + 0.5 * t_diff
-        u[1] = t_mean - 0.5 * t_diff
-        s = self.signals
-        s[0], s[1], s[2], s[3] = phi_ref, self._z, t_mean, t_diff
-        return u
+    __call__ = Controller.call_kernel  # kernels.pid_cascade
+
+    def compiled_law(self) -> Kernel:
+        p = kernels.pack(self.k_px, self.k_dx, self.k_ix, self.k_pphi, self.k_dphi,
+                         self.k_ppsi, self.k_dpsi, self.max_tilt, self.dt)
+        return Kernel(kernels.PID_CASCADE, p, self._z)
 
     def closed_loop_poles(self) -> np.ndarray:
         """Poles of the unclipped cascade on the linear model, state [x; ∫e_x] (7 poles)."""

@@ -21,14 +21,14 @@ closed loop ṡ = 2BᵀP A_o e + Γ(u_sw + ξ), so s·ṡ < 0 everywhere off the
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from mip_mj.controllers.base import Controller, Fraction, NonNegative, Positive, Weights, register
+from mip_mj.controllers import kernels
+from mip_mj.controllers.base import Controller, Fraction, Kernel, NonNegative, Positive, Weights, register
 from mip_mj.controllers.h2 import H2StateFeedback
 
 #: Default closed-loop poles (1/s) of the pole-placement gain for SMC alone: deliberately
@@ -70,11 +70,9 @@ class UnitVectorSMC(Controller):
         self.P = P / gamma_eigs[-1]  # normalise: λ_max(2BᵀPB) = 1
         self.Q_lyap = QL / gamma_eigs[-1]
         self.S = 2 * self.B.T @ self.P  # s = S e
-        self._KS = np.vstack([self.K, self.S])  # one product gives u_eq and s
+        self._KS = np.vstack([self.K, self.S])  # u_eq and s from one product
         self.alpha, self.beta, self.epsilon, self.k = alpha, beta, epsilon, k
         self.boundary_layer = boundary_layer
-        self._e = np.zeros(6)
-        self._u = np.zeros(2)
 
     # -- the sliding-mode quantities, for analysis and tests -------------------------------
     @property
@@ -100,17 +98,13 @@ class UnitVectorSMC(Controller):
         """γ(‖e‖) = (α‖e‖ + ε + k)/(1 − β) (eq. 38)."""
         return (self.alpha * e_norm + self.epsilon + self.k) / (1.0 - self.beta)
 
-    # -- the control law --------------------------------------------------------------------
-    def __call__(self, t: float, x: np.ndarray, r: np.ndarray) -> np.ndarray:
-        e, u, sig = self._e, self._u, self.signals
-        np.subtract(x, r, out=e)
-        k1, k2, s1, s2 = (self._KS @ e).tolist()  # K e and s = 2BᵀP e (eq. 38)
-        gamma = self.gain(math.sqrt(float(e @ e)))
-        denom = math.hypot(s1, s2) + self.boundary_layer
-        scale = -gamma / denom if denom > 0 else 0.0  # eq. 39 (unit vector when δ = 0)
-        u[0], u[1] = -k1 + scale * s1, -k2 + scale * s2  # eq. 33: u_eq (eq. 45) + u_sw
-        sig[:] = (-k1, -k2, scale * s1, scale * s2, s1, s2, gamma)
-        return u
+    # -- the control law (eqs. 33, 38, 39, 45): kernels.unit_vector_smc ---------------------
+    __call__ = Controller.call_kernel
+
+    def compiled_law(self) -> Kernel:
+        return Kernel(kernels.UNIT_VECTOR_SMC,
+                      kernels.pack(self._KS, self.alpha, self.beta, self.epsilon, self.k,
+                                   self.boundary_layer), np.zeros(0))
 
     def closed_loop_poles(self) -> np.ndarray:
         """Poles of the linear part A − BK (u_sw vanishes on the surface)."""

@@ -23,14 +23,14 @@ motion. On the linear model the closed loop has the n − m sliding poles and m 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from mip_mj.controllers.base import Controller, NonNegative, Positive, Weights, register
+from mip_mj.controllers import kernels
+from mip_mj.controllers.base import Controller, Kernel, NonNegative, Positive, Weights, register
 from mip_mj.controllers.h2 import PAPER_Q
 
 #: IBSMC sliding-motion poles (1/s) on the 8-state augmented model (8 − 2 = 6 poles).
@@ -98,30 +98,19 @@ class SurfaceSMC(Controller):
         self.SB_inv = np.linalg.inv(SB)
         self.G = self.SB_inv @ self.S @ self.Aa  # equivalent-control gain
         self._SG = np.vstack([self.S, self.G])  # one product gives s and the equivalent control
-        (self._w11, self._w12), (self._w21, self._w22) = self.SB_inv.tolist()
         self.k, self.eta, self.boundary_layer = k, eta, boundary_layer
         self._z = np.zeros(len(self.integrate))
-        self._xa = np.zeros(6 + len(self.integrate))
-        self._u = np.zeros(2)
 
     def reset(self) -> None:
         super().reset()
         self._z[:] = 0.0
 
-    def __call__(self, t: float, x: np.ndarray, r: np.ndarray) -> np.ndarray:
-        xa, nz = self._xa, len(self.integrate)
-        xa[:nz] = self._z
-        np.subtract(x, r, out=xa[nz:])
-        s1, s2, g1, g2 = (self._SG @ xa).tolist()
-        ueq1, ueq2 = -g1, -g2
-        gain = self.k + self.eta / (math.hypot(s1, s2) + self.boundary_layer)
-        sw1 = -gain * (self._w11 * s1 + self._w12 * s2)  # −(SB)⁻¹ (k + η/(‖s‖ + δ)) s
-        sw2 = -gain * (self._w21 * s1 + self._w22 * s2)
-        self._u[0], self._u[1] = ueq1 + sw1, ueq2 + sw2
-        for j, i in enumerate(self.integrate):
-            self._z[j] += float(xa[nz + i]) * self.dt
-        self.signals[:] = (s1, s2, ueq1, ueq2, sw1, sw2)
-        return self._u
+    __call__ = Controller.call_kernel  # kernels.surface_smc
+
+    def compiled_law(self) -> Kernel:
+        p = kernels.pack(self.k, self.eta, self.boundary_layer, self.dt, self.SB_inv,
+                         len(self.integrate), self.integrate, self._SG)
+        return Kernel(kernels.SURFACE_SMC, p, self._z)
 
     def closed_loop_poles(self) -> np.ndarray:
         """Poles of the linear part (δ → ∞ removes the η term): sliding motion and −k."""

@@ -203,7 +203,9 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     only once). Falls and divergence end the episode early with ``status``/``reason``.
 
     ``on_model(model, traj)`` is called once the model is compiled (a logger opens its file);
-    ``sink`` receives each ``chunk_seconds`` of finished samples while the episode runs."""
+    ``sink`` receives each ``chunk_seconds`` of finished samples while the episode runs.
+    Built-in controllers run on the compiled loop (:mod:`mip_mj.compiled_loop`, the same
+    samples bit for bit) unless ``MIP_MJ_PYTHON_LOOP=1`` or a disturbance needs the state."""
     ep = Episode(scenario, params, seed, keep_mjcf=on_model is not None)
     ctrl = make_controller(scenario) if controller is None else controller
     ctrl.reset()
@@ -212,6 +214,12 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     if on_model is not None:
         on_model(ep.model, traj)
     every = max(1, round(chunk_seconds / scenario.sim.control_period))
+    from mip_mj import compiled_loop  # imports numba's MuJoCo bridge; it imports this module
+
+    compiled = compiled_loop.plan(ep, ctrl)
+    if compiled is not None:  # a built-in controller and tabulated disturbances
+        compiled_loop.run(ep, compiled, sink, every)
+        return ep.result()
     written = 0
     t, ref, signals = traj.t, traj.reference, ctrl.signals
     observe, act = ep.observe, ep.act

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from mip_mj.params import NOMINAL, MipParams
+from mip_mj.plant_kernel import read_state
 from mip_mj.shipped import model_path
 from mip_mj.trajectory import STATE_NAMES  # noqa: F401  (re-exported: the order of X ... PHIDOT)
 
@@ -94,31 +95,9 @@ class StateMap:
         self._vadr_l = int(model.jnt_dofadr[model.joint("left_wheel").id])
 
     def read(self, data: mujoco.MjData, out: np.ndarray) -> np.ndarray:
-        """Write the paper's 6-state of ``data`` into ``out`` (shape (6,)) and return it.
-
-        Plain float arithmetic on the chassis quaternion (this runs every control step)."""
-        px, py, _, qw, qx, qy, qz = data.qpos[:7].tolist()
-        vx, vy, _, w0, w1, w2 = data.qvel[:6].tolist()
-        # Body rotation matrix entries from the (unit) quaternion, body→world.
-        r00, r10 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy + qw * qz)
-        r01, r11, r21 = 2 * (qx * qy - qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz + qw * qx)
-        r02, r12, r22 = 2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy)
-        r20 = 2 * (qx * qz - qw * qy)
-        # Heading: the body's forward axis projected on the floor.
-        n = math.hypot(r00, r10)
-        fx, fy = r00 / n, r10 / n
-        # World angular velocity = R @ local angular velocity (free joint: local frame).
-        wx = r00 * w0 + r01 * w1 + r02 * w2
-        wy = r10 * w0 + r11 * w1 + r12 * w2
-        wz = r20 * w0 + r21 * w1 + r22 * w2
-        out[:] = (
-            px * fx + py * fy,  # x along the heading
-            vx * fx + vy * fy,  # ẋ
-            math.atan2(fy, fx),  # ψ
-            wz,  # ψ̇: about the world vertical
-            math.atan2(r02 * fx + r12 * fy, r22),  # φ: body up axis tilted towards the heading
-            -fy * wx + fx * wy,  # φ̇: about the axle direction (−fy, fx, 0)
-        )
+        """Write the paper's 6-state of ``data`` into ``out`` (shape (6,)) and return it
+        (compiled: :func:`mip_mj.plant_kernel.read_state`, as the compiled loop reads it)."""
+        read_state(data.qpos, data.qvel, out)
         return out
 
     def write(self, data: mujoco.MjData, state: np.ndarray) -> None:

@@ -1,0 +1,181 @@
+"""The episode loop compiled (numba): the same steps as :class:`mip_mj.episode.Episode`,
+without Python between physics steps.
+
+Each call of :func:`run_chunk` advances up to one chunk (one simulated second) of control
+periods; between chunks Python hands finished samples to the log sink and sees Ctrl-C.
+Per control step k, as in ``Episode.observe`` / ``Episode.act``: read the state
+(:func:`mip_mj.plant_kernel.read_state`), end on a fall or a non-finite state, add the
+sensor noise, run the controller's kernel (:mod:`mip_mj.controllers.kernels`), end on a
+non-finite or huge torque, saturate, delay by ``sim.control_delay`` periods (the torque
+applied in period k is the command of k − d, zero for k < d), apply the disturbances at the
+physics steps where they switch, ``mj_step`` ``ratio`` times, end when MuJoCo reset the data.
+
+It runs when the controller has a kernel and every disturbance is a precomputed table
+(wheel torques, yaw body torques: they do not depend on the state); otherwise, or with
+``MIP_MJ_PYTHON_LOOP=1``, :func:`mip_mj.episode.simulate` runs the Python loop.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from mip_mj import native
+from mip_mj.controllers import Controller, kernels
+from mip_mj.plant_kernel import read_state
+
+if TYPE_CHECKING:
+    from mip_mj.episode import ChunkSink, Episode
+
+#: Set to 1 to always run the Python loop (tests, debugging).
+PYTHON_LOOP_ENV = "MIP_MJ_PYTHON_LOOP"
+
+MAX_TORQUE = 1e10  # = mip_mj.episode.MAX_TORQUE (MuJoCo's mjMAXVAL)
+RUNNING, LAST_SAMPLE, FALLEN, BAD_TORQUE, UNSTABLE = range(5)  # run_chunk's outcomes
+
+
+@njit(cache=True)
+def run_chunk(k0, k1, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise, events, cur, delayed,
+              limit_fall_half):
+    """Control steps k0 … k1 − 1; returns (k, outcome). ``ptrs`` = (model, data) addresses;
+    ``mj`` = MjData views (qpos, qvel, ctrl, qfrc_applied, xfrc_applied row of the chassis,
+    time, wheel dof indices); ``log`` = the trajectory arrays; ``events`` = (physics step,
+    values, next index) of the disturbance table; ``cur`` the last applied disturbance;
+    ``delayed`` the ring of saturated commands ((d, 2), d = control delay)."""
+    qpos, qvel, ctrl, qfrc, xfrc, clock, dofs = mj
+    t, state, measured, reference, u_cmd, u, dist, signals, qpos_log = log
+    ev_step, ev_val, ev_next = events
+    limit, fall, half = limit_fall_half
+    n_delay = delayed.shape[0]
+    for k in range(k0, k1):
+        x = state[k]
+        read_state(qpos, qvel, x)
+        qpos_log[k, :] = qpos
+        if not abs(x[4]) <= fall:  # also catches NaN
+            return k, FALLEN
+        meas = x
+        if noise.shape[0]:
+            meas = measured[k]
+            for j in range(6):
+                meas[j] = x[j] + noise[k, j]
+        kernels.control(law, t[k], meas, reference[k], cparams, cstate, u_cmd[k], signals[k])
+        if k == n_ctrl:  # the last sample: recorded, nothing more to simulate
+            if k:
+                u[k, 0], u[k, 1] = u[k - 1, 0], u[k - 1, 1]
+            return k, LAST_SAMPLE
+        T1, T2 = u_cmd[k, 0], u_cmd[k, 1]
+        if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):
+            return k, BAD_TORQUE
+        T1, T2 = min(max(T1, -limit), limit), min(max(T2, -limit), limit)  # saturation
+        if n_delay:
+            slot = k % n_delay
+            A1, A2 = (delayed[slot, 0], delayed[slot, 1]) if k >= n_delay else (0.0, 0.0)
+            delayed[slot, 0], delayed[slot, 1] = T1, T2
+            T1, T2 = A1, A2
+        ctrl[0], ctrl[1] = T1, T2
+        u[k, 0], u[k, 1] = T1, T2
+        i0 = k * ratio
+        begin = i0
+        if not (ev_next[0] < ev_step.shape[0] and ev_step[ev_next[0]] == i0):
+            dist[k, :] = cur  # nothing switches at the start of this period
+        while ev_next[0] < ev_step.shape[0] and ev_step[ev_next[0]] < i0 + ratio:
+            e = ev_step[ev_next[0]]
+            for _ in range(e - begin):
+                native.mj_step(ptrs[0], ptrs[1])
+            v = ev_val[ev_next[0]]
+            for j in range(8):
+                cur[j] = v[j]
+            qfrc[dofs[0]], qfrc[dofs[1]] = v[0], v[1]
+            xfrc[3], xfrc[4], xfrc[5], xfrc[0], xfrc[1], xfrc[2] = v[2], v[3], v[4], v[5], v[6], v[7]
+            if e == i0:
+                dist[k, :] = v
+            begin = e
+            ev_next[0] += 1
+        for _ in range(i0 + ratio - begin):
+            native.mj_step(ptrs[0], ptrs[1])
+        if clock[0] < t[k] + half:  # MuJoCo resets the data when it diverges
+            return k, UNSTABLE
+    return k1, RUNNING
+
+
+@dataclass
+class Plan:
+    """What the compiled loop needs beyond the Episode: the kernel and the disturbance table."""
+
+    kernel: object  # controllers.base.Kernel
+    ev_step: np.ndarray  # (E,) int64 physics step of each disturbance switch, ascending
+    ev_val: np.ndarray  # (E, 8) values applied from it, DISTURBANCE_NAMES
+
+
+def tabulable(ep: Episode) -> bool:
+    """Whether every disturbance is a function of time only (wheel torque, yaw body torque)."""
+    return all(d.target == "wheel_torque" or (d.target == "body_torque" and d.axis == "yaw")
+               for d in ep.dist.items)
+
+
+def disturbance_table(ep: Episode) -> tuple[np.ndarray, np.ndarray]:
+    """Every ``Disturbances.apply`` the Python loop would make, in its order (the same noise
+    draws from the same generator), applied to a scratch MjData: (steps, values)."""
+    dist, ratio = ep.dist, ep.ratio
+    scratch = mujoco.MjData(ep.model)
+    steps, values = [], []
+    for k in np.flatnonzero(ep.apply_at) if dist else ():
+        i0 = int(k) * ratio
+        for e in (i0, *dist.edges(i0, i0 + ratio).tolist()):
+            steps.append(e)
+            values.append(dist.apply(scratch, int(e)).copy())
+    return np.array(steps, dtype=np.int64), np.array(values, dtype=float).reshape(len(steps), 8)
+
+
+def plan(ep: Episode, ctrl: Controller) -> Plan | None:
+    """The compiled loop's inputs for this episode, or None when it must run in Python."""
+    if os.environ.get(PYTHON_LOOP_ENV, "") not in ("", "0"):
+        return None
+    kern = ctrl.kernel()
+    if kern is None or not tabulable(ep) or not native.available():
+        return None
+    return Plan(kern, *disturbance_table(ep))
+
+
+def run(ep: Episode, pl: Plan, sink: ChunkSink | None, every: int) -> None:
+    """Drive ``ep`` to its end through :func:`run_chunk`, calling ``sink`` every ``every``
+    samples exactly as :func:`mip_mj.episode.simulate` does; leaves ``ep`` ended."""
+    m, d, traj = ep.model, ep.data, ep.traj
+    body = ep.dist.body if ep.dist else int(m.body("chassis").id)
+    dofs = np.array(ep.dist.dof if ep.dist else (0, 0), dtype=np.int64)
+    mj = (d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xfrc_applied[body], native.time_view(d), dofs)
+    log = (traj.t, traj.state, traj.measured, traj.reference, traj.u_cmd, traj.u, traj.disturbance,
+           traj.signals, traj.qpos)
+    noise = ep.noise if ep.noise is not None else np.zeros((0, 6))
+    events = (pl.ev_step, pl.ev_val, np.zeros(1, dtype=np.int64))
+    delay = int(getattr(ep.sim, "control_delay", 0) or 0)
+    consts = (float(ep.limit), float(ep.fall), 0.5 * ep.sim.control_period)
+    cur, delayed, ptrs = np.zeros(8), np.zeros((delay, 2)), (m._address, d._address)
+    kern, written = pl.kernel, 0
+    while True:
+        k = ep.k
+        if sink is not None and k - written >= every:
+            sink(traj, written, k)
+            written = k
+        end, outcome = run_chunk(k, min(k + every, ep.n_ctrl + 1), ep.n_ctrl, ptrs, ep.ratio, kern.law,
+                                 kern.params, kern.state, mj, log, noise, events, cur, delayed, consts)
+        ep.k = int(end)
+        traj.n = ep.k if outcome == RUNNING else ep.k + 1
+        if outcome == RUNNING:
+            continue
+        if outcome == LAST_SAMPLE:
+            ep.end(traj.status, traj.reason)
+        elif outcome == FALLEN:
+            ep.observe()  # reads the same state again and ends with the Python loop's reason
+        elif outcome == BAD_TORQUE:
+            ep.act(traj.u_cmd[ep.k].copy(), traj.signals[ep.k].copy())  # ends with its reason
+        else:
+            ep.end("diverged", f"MuJoCo instability (bad qacc/qpos/qvel) after t = {float(traj.t[ep.k]):.3f} s")
+        break
+    if sink is not None and traj.n > written:
+        sink(traj, written, traj.n)
