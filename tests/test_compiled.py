@@ -1,0 +1,159 @@
+"""The compiled loop against the Python loop, sample by sample, and what it relies on."""
+
+import mujoco
+import numpy as np
+import pytest
+from conftest import registered
+
+from mip_mj import compiled_loop, controllers, native
+from mip_mj.episode import Episode, make_controller, simulate
+from mip_mj.plant import compile_model
+from mip_mj.scenario import validate
+from mip_mj.trajectory import ARRAY_FIELDS
+
+BUILT_IN = ("h2", "h2smc", "smc", "pid", "ibsmc", "optimal_smc")
+
+
+def both(sc, monkeypatch, sink=None):
+    """(compiled, Python) trajectories of one scenario, and the sink calls of each."""
+    calls = ([], [])
+    ep = Episode(sc)
+    assert compiled_loop.plan(ep, make_controller(sc)) is not None, "expected the compiled loop to apply"
+    a = simulate(sc, sink=lambda tr, i0, i1: calls[0].append((i0, i1)))
+    with monkeypatch.context() as m:
+        m.setenv(compiled_loop.PYTHON_LOOP_ENV, "1")
+        b = simulate(sc, sink=lambda tr, i0, i1: calls[1].append((i0, i1)))
+    return a, b, calls
+
+
+def assert_identical(a, b):
+    assert (a.status, a.reason, a.n) == (b.status, b.reason, b.n)
+    for f in ARRAY_FIELDS:
+        x, y = getattr(a, f), getattr(b, f)
+        assert x.shape == y.shape and np.array_equal(x, y, equal_nan=True), f"{f} differs"
+
+
+def scenario(controller="h2smc", disturbances=(), **sim):
+    return validate({"sim": {"duration": 2.5, **sim}, "controller": {"name": controller},
+                     "initial": {"phi": 0.05}, "disturbances": list(disturbances),
+                     "sensor_noise": {"std": {"phi": 1e-3, "x_dot": 1e-3}}})
+
+
+MIXED = (  # every tabulated shape at once, with edges off the control grid
+    {"target": "wheel_torque", "shape": "pulse", "magnitude": 0.3, "start": 0.2013, "duration": 0.3},
+    {"target": "wheel_torque", "shape": "noise", "magnitude": 0.02, "start": 0.0},
+    {"target": "body_torque", "shape": "impulse", "magnitude": 0.002, "start": 1.0005, "axis": "yaw"},
+)
+
+
+@pytest.mark.parametrize("name", BUILT_IN)
+def test_every_built_in_controller_is_bit_identical_on_both_loops(name, monkeypatch):
+    """Sensor noise, 1 ms control periods over 0.5 ms physics steps, disturbances switching inside them."""
+    a, b, calls = both(scenario(name, MIXED, timestep=0.0005), monkeypatch)
+    assert a.status == "ok" or name in ("ibsmc", "optimal_smc")
+    assert_identical(a, b)
+    assert calls[0] == calls[1] and calls[0][0] == (0, min(1000, a.n))  # one simulated second per chunk
+
+
+@pytest.mark.parametrize("dist", [
+    {"target": "wheel_torque", "shape": "step", "magnitude": 0.2, "start": 0.5, "split": [0.7, 0.3]},
+    {"target": "wheel_torque", "shape": "pulse", "magnitude": 1.0, "start": 0.5, "duration": 0.5},
+    {"target": "wheel_torque", "shape": "impulse", "magnitude": 0.01, "start": 0.5},
+    {"target": "wheel_torque", "shape": "noise", "magnitude": 0.05, "start": 0.3, "duration": 1.0},
+    {"target": "body_torque", "shape": "step", "magnitude": 0.01, "start": 0.5, "axis": "yaw"},
+    {"target": "body_torque", "shape": "noise", "magnitude": 0.01, "start": 0.5, "axis": "yaw"},
+], ids=lambda d: f"{d['target']}-{d['shape']}")
+def test_each_tabulated_disturbance_shape_is_bit_identical(dist, monkeypatch):
+    a, b, _ = both(scenario("h2smc", [dist]), monkeypatch)
+    assert a.status == "ok" and np.abs(a.disturbance).max() > 0
+    assert_identical(a, b)
+
+
+def test_a_fall_and_a_bad_torque_end_both_loops_alike(monkeypatch):
+    fall = validate({"sim": {"duration": 3.0}, "controller": {"name": "ibsmc"},
+                     "disturbances": [{"target": "wheel_torque", "shape": "pulse", "magnitude": 1.0,
+                                       "start": 0.5, "duration": 1.0}]})
+    a, b, _ = both(fall, monkeypatch)
+    assert a.status == "fallen" and a.n < 3001
+    assert_identical(a, b)
+    huge = validate({"sim": {"duration": 1.0}, "initial": {"phi": 0.05},
+                     "controller": {"name": "pid", "params": {"k_pphi": 1e12}}})
+    a, b, _ = both(huge, monkeypatch)
+    assert a.status == "diverged" and "controller returned torque" in a.reason
+    assert_identical(a, b)
+
+
+def test_controller_state_after_the_compiled_episode_equals_the_python_one(monkeypatch):
+    sc = scenario("pid", control_period=0.001)
+    ctrl = [make_controller(sc), make_controller(sc)]
+    simulate(sc, controller=ctrl[0])
+    monkeypatch.setenv(compiled_loop.PYTHON_LOOP_ENV, "1")
+    simulate(sc, controller=ctrl[1])
+    assert ctrl[0]._z[0] != 0 and ctrl[0]._z[0] == ctrl[1]._z[0]
+
+
+class Overridden(controllers.lookup("h2")):
+    """A user's subclass with its own law: must run on the Python path."""
+
+    def __call__(self, t, x, r):
+        return 0.5 * super().__call__(t, x, r)
+
+
+class Inherited(controllers.lookup("h2smc")):
+    """A subclass that keeps the built-in law: compiled."""
+
+
+class Plain(controllers.Controller):
+    def __call__(self, t, x, r):
+        return np.array([3.0 * (x[4] - r[4]) + 0.5 * x[5], 3.0 * (x[4] - r[4]) + 0.5 * x[5]])
+
+
+def test_user_controllers_run_on_the_python_path_and_subclasses_keep_the_kernel(monkeypatch):
+    with registered({"test_overridden": Overridden, "test_inherited": Inherited, "test_plain": Plain}):
+        for name in ("test_overridden", "test_plain"):
+            sc = scenario(name)
+            assert make_controller(sc).kernel() is None
+            assert compiled_loop.plan(Episode(sc), make_controller(sc)) is None
+            assert simulate(sc).n > 100
+        a, b, _ = both(scenario("test_inherited", MIXED), monkeypatch)
+        assert_identical(a, b)
+
+
+def test_state_dependent_disturbances_fall_back_to_the_python_loop():
+    for d in ({"target": "body_force", "shape": "step", "magnitude": 0.2, "start": 0.5},
+              {"target": "body_torque", "shape": "step", "magnitude": 0.01, "start": 0.5, "axis": "pitch"}):
+        sc = scenario("h2smc", [d])
+        assert compiled_loop.plan(Episode(sc), make_controller(sc)) is None
+        assert simulate(sc).status == "ok"
+
+
+def test_control_delay_applies_the_command_of_d_periods_before(monkeypatch):
+    """``sim.control_delay`` (read with getattr): torque in period k = saturated command of k − d."""
+    sc = scenario("h2")
+    delayed = sc.model_copy(update={"sim": sc.sim.model_copy(update={"control_delay": 2})})
+    a = simulate(delayed)
+    ep, ctrl, cmds = Episode(sc), make_controller(sc), []  # the same by hand on the Python Episode
+    ctrl.reset()
+    while (meas := ep.observe()) is not None:
+        cmds.append(ctrl(float(ep.traj.t[ep.k]), meas, ep.traj.reference[ep.k]).copy())
+        if not ep.act(cmds[-3] if len(cmds) > 2 else np.zeros(2)):  # act saturates
+            break
+    b = ep.result()
+    assert a.status == b.status == "ok" and np.abs(a.u[:2]).max() == 0 and np.abs(a.u[2]).max() > 0
+    assert np.array_equal(a.state, b.state) and np.array_equal(a.u, b.u)
+    assert np.array_equal(a.u_cmd, np.array(cmds))  # what the controller computed, undelayed
+
+
+def test_private_mujoco_pointers_and_the_clock_view_behave_as_the_compiled_loop_needs():
+    """MjModel/MjData._address are stable integer addresses; time_view aliases data.time."""
+    assert native.available()
+    m = compile_model()
+    d = mujoco.MjData(m)
+    assert isinstance(m._address, int) and isinstance(d._address, int) and d._address == d._address
+    clock = native.time_view(d)
+    mujoco.mj_step(m, d, 7)
+    assert clock[0] == d.time == pytest.approx(0.007)
+    d.time = 3.25
+    assert clock[0] == 3.25
+    mujoco.mj_resetData(m, d)
+    assert clock[0] == 0.0
