@@ -84,7 +84,8 @@ class Controller:
         law = self._bound
         if law is None:
             law = self._bound = self.compiled_law()
-        kernels.control(law.law, t, x, r, law.params, law.state, self._u, self.signals)
+        x, r = np.asarray(x, dtype=float), np.asarray(r, dtype=float)  # no copy for float arrays
+        kernels.control(law.law, float(t), x, r, law.params, law.state, self._u, self.signals)
         return self._u
 
     def __call__(self, t: float, x: np.ndarray, r: np.ndarray) -> np.ndarray:

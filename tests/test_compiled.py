@@ -157,3 +157,25 @@ def test_private_mujoco_pointers_and_the_clock_view_behave_as_the_compiled_loop_
     assert clock[0] == 3.25
     mujoco.mj_resetData(m, d)
     assert clock[0] == 0.0
+
+
+def test_the_kernels_compute_the_documented_laws(rng):
+    """Against the equations in numpy (different summation order: agreement to rounding)."""
+    sc = scenario("h2smc")
+    A, B, dt = make_controller(sc).A, make_controller(sc).B, 0.001
+    h2, smc, ib = (controllers.make(n, A, B, dt) for n in ("h2", "h2smc", "ibsmc"))
+    for _ in range(20):
+        x, r = rng.normal(size=6) * 0.1, rng.normal(size=6) * 0.1
+        e = x - r
+        assert np.allclose(h2(0.0, x, r), -h2.K @ e, rtol=1e-13, atol=1e-15)  # eq. 45
+        s = smc.S @ e
+        gamma = (smc.alpha * np.linalg.norm(e) + smc.epsilon + smc.k) / (1 - smc.beta)  # eq. 38
+        want = -smc.K @ e - gamma * s / (np.linalg.norm(s) + smc.boundary_layer)  # eqs. 33, 39
+        assert np.allclose(smc(0.0, x, r), want, rtol=1e-12, atol=1e-15)
+        assert np.allclose(smc.signals[4:], [*s, gamma], rtol=1e-12, atol=1e-15)
+        z = ib._z.copy()
+        xa = np.concatenate([z, e])
+        s = ib.S @ xa
+        want = -ib.SB_inv @ (ib.S @ ib.Aa @ xa + ib.k * s + ib.eta * s / (np.linalg.norm(s) + ib.boundary_layer))
+        assert np.allclose(ib(0.0, x, r), want, rtol=1e-12, atol=1e-15)
+        assert np.allclose(ib._z, z + dt * e[[0, 2]], rtol=1e-13, atol=1e-18)  # ∫e_x, ∫e_ψ
