@@ -179,3 +179,12 @@ def test_the_kernels_compute_the_documented_laws(rng):
         want = -ib.SB_inv @ (ib.S @ ib.Aa @ xa + ib.k * s + ib.eta * s / (np.linalg.norm(s) + ib.boundary_layer))
         assert np.allclose(ib(0.0, x, r), want, rtol=1e-12, atol=1e-15)
         assert np.allclose(ib._z, z + dt * e[[0, 2]], rtol=1e-13, atol=1e-18)  # ∫e_x, ∫e_ψ
+
+
+def test_without_the_native_bridge_the_python_loop_runs(monkeypatch):
+    """If MuJoCo's private pointers or the clock cannot be used, simulate() still works."""
+    sc = scenario("h2smc", MIXED)
+    want = simulate(sc)
+    monkeypatch.setattr(native, "available", lambda: False)
+    assert compiled_loop.plan(Episode(sc), make_controller(sc)) is None
+    assert_identical(simulate(sc), want)

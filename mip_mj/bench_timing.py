@@ -1,0 +1,97 @@
+"""How ``python -m mip_mj.bench`` times things on a shared machine: the fastest of a few
+runs, each figure alternated with a bare ``mj_step`` loop so that its ratio compares two
+timings taken under the same load (the other core's work slows both alike)."""
+
+from __future__ import annotations
+
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import mujoco
+
+from mip_mj.plant import compile_model
+
+
+def best_of(fn: Callable[[], object], repeat: int = 3) -> float:
+    """Fastest wall time of ``repeat`` calls, s (the least disturbed by the other core)."""
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+class BareStep:
+    """The bare physics: ``steps`` × ``mj_step`` of the Table 1 model from its upright
+    keyframe, from a Python loop (:meth:`loop_us`) or one ``mj_step(m, d, n)`` (:meth:`nstep_us`)."""
+
+    def __init__(self, steps: int) -> None:
+        self.model = compile_model()
+        self.data = mujoco.MjData(self.model)
+        self.steps = steps
+
+    def loop_us(self) -> float:
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        t = time.perf_counter()
+        for _ in range(self.steps):
+            mujoco.mj_step(m, d)
+        return (time.perf_counter() - t) / self.steps * 1e6
+
+    def nstep_us(self) -> float:
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        t = time.perf_counter()
+        mujoco.mj_step(m, d, self.steps)
+        return (time.perf_counter() - t) / self.steps * 1e6
+
+
+def paired(fn: Callable[[], object], bare: BareStep, repeat: int = 3) -> tuple[float, float]:
+    """(fastest wall time of ``fn``, s; fastest bare µs/step), measured alternately."""
+    times, bares = [], []
+    for _ in range(repeat):
+        bares.append(bare.loop_us())
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    bares.append(bare.loop_us())
+    return min(times), min(bares)
+
+
+def command_wall_s(args: list[str], numba_cache: str | None = None, repeat: int = 3) -> float:
+    """Whole-process wall time of ``python -m mip_mj.run ARGS --out TMP``, s; ``numba_cache``:
+    a NUMBA_CACHE_DIR (an empty one: the first run after a fresh install)."""
+    env = dict(os.environ, **({"NUMBA_CACHE_DIR": numba_cache} if numba_cache else {}))
+    folder = tempfile.mkdtemp(prefix="mip-bench-")
+    cmd = [sys.executable, "-m", "mip_mj.run", *args, "--out", folder]
+    try:
+        return best_of(lambda: subprocess.run(cmd, env=env, check=True, capture_output=True), repeat=repeat)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def first_run_s(args: list[str]) -> float:
+    """:func:`command_wall_s` once with an empty numba cache (everything compiled)."""
+    cache = tempfile.mkdtemp(prefix="mip-bench-numba-")
+    try:
+        return command_wall_s(args, cache, repeat=1)
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+
+
+def cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
