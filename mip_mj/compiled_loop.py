@@ -27,6 +27,7 @@ from numba import njit
 
 from mip_mj import native
 from mip_mj.controllers import Controller, kernels
+from mip_mj.controllers.base import Kernel
 from mip_mj.plant_kernel import read_state
 
 if TYPE_CHECKING:
@@ -107,7 +108,7 @@ def run_chunk(k0, k1, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise,
 class Plan:
     """What the compiled loop needs beyond the Episode: the kernel and the disturbance table."""
 
-    kernel: object  # controllers.base.Kernel
+    kernel: Kernel
     ev_step: np.ndarray  # (E,) int64 physics step of each disturbance switch, ascending
     ev_val: np.ndarray  # (E, 8) values applied from it, DISTURBANCE_NAMES
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from mip_mj import controllers
+from mip_mj import compiled_loop, controllers
 from mip_mj.disturbance import Disturbances
 from mip_mj.linear import state_space
 from mip_mj.params import MipParams
@@ -214,8 +214,6 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     if on_model is not None:
         on_model(ep.model, traj)
     every = max(1, round(chunk_seconds / scenario.sim.control_period))
-    from mip_mj import compiled_loop  # imports numba's MuJoCo bridge; it imports this module
-
     compiled = compiled_loop.plan(ep, ctrl)
     if compiled is not None:  # a built-in controller and tabulated disturbances
         compiled_loop.run(ep, compiled, sink, every)
