@@ -8,13 +8,16 @@ Nothing here imports MuJoCo, so a controller runs on the linear model and on the
 from mip_mj.controllers import h2, pid, smc, surface  # noqa: F401  (registers the built-in controllers)
 from mip_mj.controllers.base import (
     Controller,
+    allow_plugins,
     available,
     check_params,
     lookup,
     make,
     parameter_model,
+    plugins,
     register,
     unregister,
 )
 
-__all__ = ["Controller", "available", "check_params", "lookup", "make", "parameter_model", "register", "unregister"]
+__all__ = ["Controller", "allow_plugins", "available", "check_params", "lookup", "make", "parameter_model", "plugins",
+           "register", "unregister"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import importlib.metadata
 import inspect
+import sys
 import typing
 from collections.abc import Callable, Sequence
 from typing import Annotated, Any, ClassVar
@@ -98,9 +99,24 @@ def available() -> list[str]:
     return sorted(set(_REGISTRY) | set(installed()))
 
 
+#: Modules named with ``--plugin``: the only ones a ``"module:Class"`` name may import.
+_PLUGINS: set[str] = set()
+
+
+def allow_plugins(modules: Sequence[str]) -> None:
+    """Let ``"module:Class"`` controller names import these modules (``--plugin MODULE``)."""
+    _PLUGINS.update(modules)
+
+
+def plugins() -> tuple[str, ...]:
+    """The modules allowed so far (sweep workers are given the same)."""
+    return tuple(sorted(_PLUGINS))
+
+
 def lookup(name: str) -> type[Controller]:
-    """The controller class for a registry name, or for ``"package.module:Class"``
-    (importing the module registers nothing; the class is used as is)."""
+    """The controller class for a registry name, or for ``"package.module:Class"`` when the
+    module was allowed by :func:`allow_plugins` or is imported already (importing it registers
+    nothing; the class is used as is)."""
     if name in _REGISTRY:
         return _REGISTRY[name]
     plugin = installed().get(name)
@@ -114,6 +130,9 @@ def lookup(name: str) -> type[Controller]:
         return cls
     if ":" in name:
         module, _, attr = name.partition(":")
+        if module not in _PLUGINS and module not in sys.modules:  # imported already: no new code runs
+            raise ValueError(f"{name!r}: module {module!r} is not a plug-in named on the command line; "
+                             f"a scenario imports no code by itself: add --plugin {module}")
         try:
             cls = getattr(importlib.import_module(module), attr)
         except (ImportError, AttributeError) as e:

@@ -159,7 +159,8 @@ class Episode:
         t = float(traj.t[k])
         T1, T2 = float(cmd[0]), float(cmd[1])
         if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):  # NaN fails too
-            self.end("diverged", f"controller returned torque {T1:g}, {T2:g} at t = {t:.3f} s")
+            status = "diverged" if math.isfinite(T1 + T2) else "error"  # NaN/inf: a controller fault
+            self.end(status, f"controller returned torque {T1:g}, {T2:g} at t = {t:.3f} s")
             return False
         limit = self.limit
         T1, T2 = min(max(T1, -limit), limit), min(max(T2, -limit), limit)  # saturation
@@ -197,13 +198,15 @@ class Episode:
 def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
              sink: ChunkSink | None = None, chunk_seconds: float = 1.0,
              on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None,
-             controller: controllers.Controller | None = None) -> Trajectory:
+             controller: controllers.Controller | None = None, keep_on_interrupt: bool = False) -> Trajectory:
     """Run one episode. ``params`` defaults to :func:`episode_params`; ``seed`` to the
     scenario's; ``controller`` to :func:`make_controller` (pass one already built to build it
     only once). Falls and divergence end the episode early with ``status``/``reason``.
 
     ``on_model(model, traj)`` is called once the model is compiled (a logger opens its file);
-    ``sink`` receives each ``chunk_seconds`` of finished samples while the episode runs."""
+    ``sink`` receives each ``chunk_seconds`` of finished samples while the episode runs.
+    A controller that raises or returns a bad value ends it with status ``error``; with
+    ``keep_on_interrupt``, Ctrl-C (KeyboardInterrupt) ends it with status ``interrupted``."""
     ep = Episode(scenario, params, seed, keep_mjcf=on_model is not None)
     ctrl = make_controller(scenario) if controller is None else controller
     ctrl.reset()
@@ -215,16 +218,25 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     written = 0
     t, ref, signals = traj.t, traj.reference, ctrl.signals
     observe, act = ep.observe, ep.act
-    while True:
-        k = ep.k
-        if sink is not None and k - written >= every:
-            sink(traj, written, k)
-            written = k
-        meas = observe()
-        if meas is None:
-            break
-        if not act(ctrl(float(t[k]), meas, ref[k]), signals):
-            break
+    try:
+        while True:
+            k = ep.k
+            if sink is not None and k - written >= every:
+                sink(traj, written, k)
+                written = k
+            meas = observe()
+            if meas is None:
+                break
+            try:
+                if not act(ctrl(float(t[k]), meas, ref[k]), signals):
+                    break
+            except Exception as e:  # a controller that raises or returns a bad value; MuJoCo refusing
+                ep.end("error", f"{type(e).__name__} at t = {t[k]:.3f} s: {' '.join(str(e).split())}")
+                break
+    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: keep what ran when the caller asks to
+        if not keep_on_interrupt:
+            raise
+        ep.end("interrupted", f"interrupted at t = {t[max(traj.n - 1, 0)]:.3f} s")
     if sink is not None and traj.n > written:
         sink(traj, written, traj.n)
     return ep.result()

@@ -16,7 +16,7 @@ from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import npz
 from mip_mj.logs import rerun as rerun_log
 from mip_mj.outcome import Outcome, evaluate
-from mip_mj.output import unique_stem, write_atomic
+from mip_mj.output import release, unique_stem, write_atomic
 from mip_mj.params import MipParams
 from mip_mj.scenario import Scenario
 from mip_mj.summary import as_json
@@ -33,16 +33,27 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: Mip
     out_dir.mkdir(parents=True, exist_ok=True)
     suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if mcap else ())
                 + ((".rrd",) if rerun else ()))
-    pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
     stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
-    files = {s: stem.with_name(stem.name + s) for s in suffixes}
+    try:
+        return _write(sc, {s: stem.with_name(stem.name + s) for s in suffixes}, mcap, rerun, params, controller)
+    finally:
+        release(stem)
+
+
+def _write(sc: Scenario, files: dict[str, Path], mcap: bool, rerun: bool, params: MipParams | None,
+           controller: Controller | None) -> tuple[Trajectory, Outcome, dict]:
+    """The episode into ``files`` (suffix → path). Ctrl-C ends the episode (status
+    ``interrupted``) and the logs of what ran are still written; any error while writing
+    removes the unfinished file and is raised."""
+    pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
     params = episode_params(sc, sc.seed) if params is None else params
     meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
             "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
                     "source": sc.source}}
     sink = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every) if mcap else None
     try:
-        traj = simulate(sc, params, sink=sink, on_model=sink.open if sink else None, controller=controller)
+        traj = simulate(sc, params, sink=sink, on_model=sink.open if sink else None, controller=controller,
+                        keep_on_interrupt=True)
         if sink:
             sink.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
     except BaseException:

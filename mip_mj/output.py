@@ -10,15 +10,32 @@ from pathlib import Path
 
 
 def unique_stem(out_dir: Path, name: str, seed: int, suffixes: tuple[str, ...]) -> Path:
-    """``out_dir/<name>_<UTC time>_seed<N>`` (plus ``-2``, ``-3`` ... if taken by any suffix)."""
+    """``out_dir/<name>_<UTC time>_seed<N>`` (plus ``-2``, ``-3`` ... if taken by any suffix or
+    reserved by another run), reserved atomically: the hidden marker :func:`reservation` is
+    created with O_EXCL, so concurrent runs into one folder never pick the same name. The caller
+    removes the marker (:func:`release`) once its files are in place."""
     safe = re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-") or "scenario"
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     base = out_dir / f"{safe}_{now}_seed{seed}"
     stem, i = base, 1
-    while any(stem.with_name(stem.name + s).exists() for s in suffixes):
+    while True:
+        if not any(stem.with_name(stem.name + s).exists() for s in suffixes):
+            try:
+                os.close(os.open(reservation(stem), os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
+                return stem
+            except FileExistsError:
+                pass
         i += 1
         stem = base.with_name(f"{base.name}-{i}")
-    return stem
+
+
+def reservation(stem: Path) -> Path:
+    """The hidden marker that holds ``stem`` for the run writing its files."""
+    return stem.with_name(f".{stem.name}.reserved")
+
+
+def release(stem: Path) -> None:
+    reservation(stem).unlink(missing_ok=True)
 
 
 def write_atomic(path: Path, write: Callable[[Path], None]) -> Path:

@@ -4,7 +4,9 @@ Shows a logged episode in the Rerun viewer. From an MCAP log (also a truncated o
 a killed run) it rebuilds the same Rerun recording as the run wrote: the robot in 3D from
 the MJCF attached to the log, and the plots. ``--save`` writes that recording; ``--web``
 serves the web viewer (headless machines); otherwise the desktop viewer opens where there
-is a display.
+is a display. A file that is not an episode log (empty, corrupt, truncated past recovery, a
+directory, another format) is exit 2 with one line; what ``--save`` writes is verified as a
+Rerun recording (``rerun rrd verify``) before it is reported saved.
 """
 
 from __future__ import annotations
@@ -17,8 +19,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+from mip_mj.exit_codes import Exit, RunFailedError, command, one_line
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import rerun as rerun_log
+from mip_mj.scenario import ScenarioError
 
 
 def has_display() -> bool:
@@ -30,6 +34,27 @@ def rerun_cli() -> str:
     return exe
 
 
+def verify_rrd(path: Path) -> str | None:
+    """None when ``path`` is a valid Rerun recording, else what ``rerun rrd verify`` says."""
+    try:
+        r = subprocess.run([rerun_cli(), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=600)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return f"cannot run rerun rrd verify: {one_line(e)}"
+    lines = [line for line in (r.stderr + r.stdout).splitlines() if line.strip()]
+    return None if r.returncode == 0 else (lines[-1] if lines else f"rerun rrd verify exit code {r.returncode}")
+
+
+def check_source(src: Path) -> None:
+    """ScenarioError (exit 2) unless ``src`` is a non-empty file."""
+    if src.is_dir():
+        raise ScenarioError(f"{src}: is a directory, not an episode log (.mcap or .rrd)")
+    if not src.is_file():
+        raise ScenarioError(f"{src}: no such file")
+    if src.stat().st_size == 0:
+        raise ScenarioError(f"{src}: empty file, not an episode log")
+
+
+@command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.replay") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -39,19 +64,18 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.replay") -
     p.add_argument("--port", type=int, default=9090, help="web viewer port (default 9090)")
     args = p.parse_args(argv)
     src = Path(args.log)
-    if not src.is_file():
-        print(f"error: {src}: no such file", file=sys.stderr)
-        return 2
+    check_source(src)
     if not (args.save or args.web or has_display()):
-        print("error: no display here. Use --save OUT.rrd to write the recording, or --web to serve "
-              f"the web viewer (then open http://localhost:{args.port}).", file=sys.stderr)
-        return 2
+        raise ScenarioError("no display here. Use --save OUT.rrd to write the recording, or --web to serve "
+                            f"the web viewer (then open http://localhost:{args.port}).")
     save = Path(args.save) if args.save else None
     if save is not None and save.exists():
-        print(f"error: {save} exists; not overwriting", file=sys.stderr)
-        return 2
+        raise ScenarioError(f"{save} exists; not overwriting")
     is_rrd = src.suffix == ".rrd"
     if is_rrd:
+        problem = verify_rrd(src)
+        if problem is not None:
+            raise ScenarioError(f"{src}: not a valid Rerun recording: {problem}")
         rrd = src
         if save is not None:
             shutil.copyfile(src, save)
@@ -60,18 +84,22 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.replay") -
         try:
             log = mcap_log.read(src)
             traj = mcap_log.trajectory(log)
-        except (OSError, ValueError, KeyError) as e:
-            print(f"error: {src}: cannot read as an episode log: {e}", file=sys.stderr)
-            return 2
+        except Exception as e:  # corrupt chunks, foreign files: mcap, zstd, struct and json all raise
+            raise ScenarioError(f"{src}: cannot read as an episode log: {type(e).__name__}: {one_line(e)}") from None
         if not log.complete:
             print(f"note: {src} is truncated; recovered {traj.n} samples up to t = {traj.t[-1]:.3f} s",
                   file=sys.stderr)
         rrd = save or Path(tempfile.mkdtemp(prefix="mip-replay-")) / (src.name.split(".mcap")[0].lstrip(".") + ".rrd")
         rerun_log.write(rrd, traj, traj.model, recording_id=src.stem, pose_every=mcap_log.pose_every(log, traj))
         print(f"rebuilt {traj.n} samples ({traj.t[-1]:.3f} s) → {rrd}" if traj.n else f"→ {rrd}")
+    if save is not None:
+        problem = verify_rrd(save)
+        if problem is not None:
+            save.unlink(missing_ok=True)
+            raise RunFailedError(f"{save}: what was written is not a valid recording ({problem}); removed")
     if save is not None and not args.web:
         print(f"saved {save}")
-        return 0
+        return Exit.OK
     cmd = [rerun_cli(), str(rrd)]
     if args.web:
         cmd[1:1] = ["--serve-web", "--web-viewer-port", str(args.port)]
@@ -79,7 +107,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.replay") -
     try:
         return subprocess.call(cmd)
     except KeyboardInterrupt:
-        return 0
+        return Exit.OK  # closing the viewer is how a replay ends
 
 
 if __name__ == "__main__":

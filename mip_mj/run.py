@@ -1,5 +1,7 @@
 """``python -m mip_mj.run SCENARIO.yaml``: run one episode, print its verdict and metrics,
-write its logs. Exit code 0 when the success criteria hold, 1 when not, 2 for bad input."""
+write its logs. Exit code 0 when the success criteria hold, 1 when not, 2 for bad input
+(nothing written), 3 when the run failed (a controller error, a full disk: the logs up to
+there are kept), 130 when interrupted (Ctrl-C, SIGTERM: the logs of what ran are kept)."""
 
 from __future__ import annotations
 
@@ -8,9 +10,11 @@ import json
 import sys
 from pathlib import Path
 
+from mip_mj import options, preflight
 from mip_mj import scenario as scenario_mod
 from mip_mj.controllers import Controller
 from mip_mj.episode import make_controller, simulate
+from mip_mj.exit_codes import Exit, RunFailedError, command, one_line
 from mip_mj.logged_episode import run_logged
 from mip_mj.outcome import evaluate
 from mip_mj.scenario import Scenario, ScenarioError
@@ -31,25 +35,20 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--npz", action="store_true", help="also write the trajectory as a NumPy .npz")
     p.add_argument("--compare", metavar="NAMES",
                    help="comma-separated controllers to run on this scenario and show side by side (no logs)")
+    options.add_to(p)
     return p.parse_args(argv)
 
 
 def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller]:
-    """Load, override and check the scenario and the seed, and design its controller,
-    before any run (a design that cannot be made is bad input)."""
+    """Load, override and check the scenario and the seed, compile its model, check its sizes
+    and design its controller, before any run (what cannot be made is bad input)."""
+    limits = options.apply(args)
     overrides = list(args.set) + (["logging.npz=true"] if args.npz else [])
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
     sc = scenario_mod.load(args.scenario, overrides)
-    return sc, design(sc)
-
-
-def design(sc: Scenario) -> Controller:
-    """The scenario's controller, or ScenarioError when its design fails."""
-    try:
-        return make_controller(sc)
-    except ValueError as e:
-        raise ScenarioError(f"{sc.source}: controller: {e}") from None
+    mcap, rerun = sc.logging.mcap and not args.no_mcap, sc.logging.rerun and not args.no_rerun
+    return sc, preflight.check(sc, limits, mcap and not args.compare, rerun and not args.compare)
 
 
 def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
@@ -70,26 +69,27 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
     return 0 if all(r["success"] for r in records) else 1
 
 
+@command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> int:
     args = parse_args(argv, prog)
-    try:
-        sc, ctrl = prepare(args)
-        if args.compare:
-            return compare(sc, [n.strip() for n in args.compare.split(",") if n.strip()], args.json)
-    except ScenarioError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    sc, ctrl = prepare(args)
+    if args.compare:
+        return compare(sc, [n.strip() for n in args.compare.split(",") if n.strip()], args.json)
     out_dir = Path(args.out or sc.logging.out)
     try:
         traj, outcome, record = run_logged(sc, out_dir, sc.logging.mcap and not args.no_mcap,
                                            sc.logging.rerun and not args.no_rerun, controller=ctrl)
-    except OSError as e:
-        print(f"error: cannot write logs in {out_dir}: {e}", file=sys.stderr)
-        return 2
+    except Exception as e:  # the episode itself ends with a status; this is the disk or the writers
+        raise RunFailedError(f"cannot write logs in {out_dir}: {one_line(e)} (no unfinished file left)") from e
+    print(json.dumps(record, indent=2) if args.json else text(record))
+    if traj.status == "interrupted":
+        print(f"interrupted: {traj.reason}; the logs hold the run up to there", file=sys.stderr)
+        return Exit.INTERRUPTED
     if traj.status != "ok":
         print(f"episode {traj.status}: {traj.reason} (the logs hold the run up to there)", file=sys.stderr)
-    print(json.dumps(record, indent=2) if args.json else text(record))
-    return 0 if outcome.success else 1
+    if traj.status == "error":
+        return Exit.RUN_FAILED
+    return Exit.OK if outcome.success else Exit.CRITERIA_FAILED
 
 
 if __name__ == "__main__":

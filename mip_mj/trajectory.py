@@ -48,7 +48,7 @@ class Trajectory:
     signals: np.ndarray  # (N, k) controller internals, signal_names
     qpos: np.ndarray  # (N, nq) MuJoCo generalized positions (for 3D poses)
     signal_names: tuple[str, ...]
-    status: str = "ok"  # "ok" | "fallen" | "diverged" (| "truncated" for a recovered log)
+    status: str = "ok"  # "ok" | "fallen" | "diverged" | "error" | "interrupted" (| "truncated": recovered log)
     reason: str = ""
     n: int = 0  # number of valid samples
     seed: int = 0  # the episode seed every random draw came from

@@ -124,8 +124,8 @@ def test_mujoco_instability_is_detected_and_reported():
 
 def test_divergence_is_reported_not_raised():
     sc = validate({"sim": {"duration": 2.0}, "controller": {"name": "test_nan"}})
-    tr = simulate(sc)
-    assert tr.status == "diverged" and tr.t[-1] < 1.0 and "torque nan" in tr.reason
+    tr = simulate(sc)  # a non-finite torque is a controller fault (issue 13): status error, not a raise
+    assert tr.status == "error" and tr.t[-1] < 1.0 and "torque nan" in tr.reason
     assert np.all(np.isfinite(tr.state))
 
 

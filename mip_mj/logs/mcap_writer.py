@@ -100,19 +100,26 @@ class McapSink:
     def close(self, meta: dict[str, Any] | None = None) -> Path:
         """Finish the file and move it to its final name."""
         assert self.writer is not None
-        for name, record in (meta or {}).items():
-            self.writer.write_metadata(name, {"json": json.dumps(record)})
-        self.writer.close()
         try:
+            for name, record in (meta or {}).items():
+                self.writer.write_metadata(name, {"json": json.dumps(record)})
+            writer, self.writer = self.writer, None
+            writer.close()
             os.link(self.tmp, self.path)
         finally:
             self.tmp.unlink(missing_ok=True)
         return self.path
 
     def abort(self) -> None:
-        if self.writer is not None:
-            self.writer.close()
-        self.tmp.unlink(missing_ok=True)
+        """Drop the unfinished file (after an error; closing may fail again on a full disk)."""
+        writer, self.writer = self.writer, None
+        try:
+            if writer is not None:
+                writer.close()
+        except Exception:  # the error being handled is the one to report
+            pass
+        finally:
+            self.tmp.unlink(missing_ok=True)
 
 
 def _encode(names: tuple[str, ...], t: float, row: list[float]) -> bytes:

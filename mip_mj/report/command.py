@@ -13,6 +13,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from mip_mj.exit_codes import Exit, command
 from mip_mj.report.markdown import Section
 from mip_mj.report.model import h2_gain, linear_model, mujoco_fidelity
 from mip_mj.report.responses import disturbance_rejection, parameter_variation, table2, tracking_responses
@@ -38,8 +39,10 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
     return numbers
 
 
+@command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.report") -> int:
-    """The command line: ``--out DIR`` (default ``report/``), ``--quick``."""
+    """The command line: ``--out DIR`` (default ``report/``), ``--quick``; exit codes as every
+    command's (:mod:`mip_mj.exit_codes`)."""
     p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="report", help="output folder (default: report/)")
@@ -47,5 +50,5 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.report") -
     args = p.parse_args(argv)
     build(Path(args.out), args.quick)
     print(f"wrote {Path(args.out) / 'report.md'} and its figures")
-    return 0
+    return Exit.OK
 

@@ -8,6 +8,7 @@ raised as :class:`ScenarioError`, one line per problem, naming the file and the 
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ from mip_mj import shipped
 from mip_mj.scenario.schema import MAX_YAML_BYTES, MAX_YAML_NODES, ControllerSpec, Scenario, ScenarioError
 
 _BoundedLoader = yaml.SafeLoader  # no tags that build Python objects
+_FLOAT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
 
 def _check_expanded_size(doc: Any, limit: int = MAX_YAML_NODES) -> None:
@@ -48,11 +50,21 @@ def _format(source: str, err: ValidationError) -> str:
 
 
 def parse_value(text: str) -> Any:
-    """A ``--set`` value: YAML scalar/flow syntax (``60``, ``true``, ``[1, 2]``, ``h2``)."""
+    """A ``--set`` value: YAML scalar/flow syntax (``60``, ``true``, ``[1, 2]``, ``h2``, ``1e-3``
+    a number), under the same bounds as a file (size, alias expansion)."""
+    if len(text) > MAX_YAML_BYTES:
+        raise ScenarioError(f"--set value longer than {MAX_YAML_BYTES} characters")
     try:
-        return yaml.load(text, Loader=_BoundedLoader)
+        value = yaml.load(text, Loader=_BoundedLoader)
     except yaml.YAMLError:
         return text
+    try:
+        _check_expanded_size(value)
+    except yaml.YAMLError as e:
+        raise ScenarioError(f"--set {text[:40]!r}...: {e}") from None
+    if isinstance(value, str) and _FLOAT.fullmatch(value.strip()):
+        return float(value)  # YAML 1.1 reads 1e-3 (no dot) as a string
+    return value
 
 
 def apply_override(doc: dict[str, Any], assignment: str) -> None:
@@ -63,11 +75,14 @@ def apply_override(doc: dict[str, Any], assignment: str) -> None:
     parts = key.split(".")
     node: Any = doc
     for i, part in enumerate(parts[:-1]):
-        nxt = node[int(part)] if isinstance(node, list) and part.isdigit() else None
+        nxt = node[int(part)] if isinstance(node, list) and part.isdigit() and int(part) < len(node) else None
         if isinstance(node, dict):
             nxt = node.setdefault(part, {})
         if not isinstance(nxt, (dict, list)):
-            raise ScenarioError(f"--set {key}: {'.'.join(parts[: i + 1])} is not a mapping")
+            where = ".".join(parts[: i + 1])
+            if isinstance(node, list):
+                raise ScenarioError(f"--set {key}: no list item {where} (the list has {len(node)} items)")
+            raise ScenarioError(f"--set {key}: {where} is not a mapping")
         node = nxt
     last = parts[-1]
     if isinstance(node, list):
@@ -130,7 +145,7 @@ def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scena
     except yaml.YAMLError as e:
         raise ScenarioError(f"{src}: invalid YAML: {' '.join(str(e).split())}") from None
     if doc is None:
-        doc = {}
+        raise ScenarioError(f"{src}: empty scenario file (at least a name or one key is expected)")
     if not isinstance(doc, dict):
         raise ScenarioError(f"{src}: (top level): expected a mapping of keys, got {type(doc).__name__}")
     for assignment in overrides:

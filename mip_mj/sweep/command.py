@@ -8,8 +8,10 @@ with the sweep's ±fraction randomization.
 
 Writes in ``--out``: ``results.csv`` (one row per episode), ``summary.json``, PNG figures,
 ``worst/`` (MCAP + .rrd of the worst episodes), and ``episodes.jsonl`` (progress, for
-``--resume``). Exit code 0 when the thresholds hold, 1 when not, 2 for bad input, 130 when
-interrupted (finished episodes are kept).
+``--resume``). Exit code 0 when the thresholds hold, 1 when not, 2 for bad input (checked
+before any worker starts: nothing written), 130 when interrupted (finished episodes are kept).
+An episode past ``--episode-timeout`` is a ``timeout`` row, one whose worker died a ``crashed``
+row; the sweep goes on.
 """
 
 from __future__ import annotations
@@ -21,9 +23,11 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
+from mip_mj import options, preflight
 from mip_mj import scenario as scenario_mod
+from mip_mj.exit_codes import Exit, command
 from mip_mj.logged_episode import run_logged
 from mip_mj.params import TABLE1
 from mip_mj.scenario import Scenario, ScenarioError, Sweep
@@ -32,7 +36,10 @@ from mip_mj.sweep.executors import run_local, run_ray
 from mip_mj.sweep.figures import write_figures
 from mip_mj.sweep.results import journaled, prepare_out, write_csv, write_summary
 from mip_mj.sweep.statistics import summarize, worst
-from mip_mj.sweep.task import Task
+from mip_mj.sweep.task import UNFINISHED, Task
+
+#: The most episodes one sweep may plan (its design, journal and results.csv stay in the MB range).
+MAX_EPISODES = 1_000_000
 
 
 class Progress:
@@ -68,6 +75,10 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--json", action="store_true", help="print summary.json to stdout")
     p.add_argument("--resume", action="store_true", help="continue a sweep in --out")
+    p.add_argument("--episode-timeout", type=float, metavar="SECONDS",
+                   help="wall-clock limit of one episode: past it, a timeout row (default: 300 s + 20 s per "
+                        "simulated second)")
+    options.add_to(p)
     return p.parse_args(argv)
 
 
@@ -82,6 +93,8 @@ class Plan:
     n: int
     out: Path
     done: dict[int, dict[str, Any]]
+    lock: IO[str]  # the output folder's lock, held while the sweep runs
+    timeout: float  # s, one episode's wall-clock limit
 
     def tasks(self) -> list[Task]:
         """The episodes still to run, as (index, seed, factors)."""
@@ -90,16 +103,23 @@ class Plan:
 
 
 def plan(args: argparse.Namespace) -> Plan:
-    """Load the scenario and prepare the output folder (ScenarioError: bad input)."""
+    """Load the scenario, check it (controller, model, sizes) and prepare the output folder,
+    before any worker starts (ScenarioError: bad input, nothing written)."""
+    limits = options.apply(args)
     sc = scenario_mod.load(args.scenario, args.set)
     sweep = sc.sweep or Sweep()
     master = sc.seed if args.seed is None else args.seed
     n = sweep.episodes if args.n is None else args.n
-    if n < 1 or master < 0 or args.workers < 1:
-        raise ScenarioError("-n and --workers must be >= 1 and --seed >= 0")
+    if not (1 <= n <= MAX_EPISODES) or master < 0 or args.workers < 1:
+        raise ScenarioError(f"-n must be 1 to {MAX_EPISODES:,}, --workers >= 1 and --seed >= 0")
+    timeout = 300 + 20 * sc.sim.duration if args.episode_timeout is None else args.episode_timeout
+    if not timeout > 0:
+        raise ScenarioError("--episode-timeout must be > 0 s")
+    preflight.check(sc, limits)  # every episode runs this scenario's model and controller design
     out = Path(args.out or Path("sweeps") / f"{sc.name}_{master}")
     config = {"scenario": sc.model_dump(mode="json"), "master_seed": master, "episodes": n}
-    return Plan(sc, sweep, master, n, out, prepare_out(out, config, args.resume))
+    done, held = prepare_out(out, config, args.resume)
+    return Plan(sc, sweep, master, n, out, done, held, timeout)
 
 
 def execute(p: Plan, tasks: list[Task], args: argparse.Namespace) -> tuple[list[dict[str, Any]], bool]:
@@ -109,7 +129,7 @@ def execute(p: Plan, tasks: list[Task], args: argparse.Namespace) -> tuple[list[
     progress = Progress(p.n, len(p.done))
     try:
         source = (run_ray(p.sc, tasks, args.ray_address) if args.executor == "ray"
-                  else run_local(p.sc, tasks, args.workers))
+                  else run_local(p.sc, tasks, args.workers, p.timeout))
         for row in journaled(p.out, source):
             rows.append(row)
             progress.update()
@@ -129,29 +149,30 @@ def write_results(p: Plan, args: argparse.Namespace, rows: list[dict[str, Any]],
     summary.update(master_seed=p.master, method=p.sweep.method, fraction=p.sweep.fraction,
                    names=list(p.sweep.names), executor=args.executor, workers=args.workers, wall_s=elapsed,
                    simulated_s_per_episode=p.sc.sim.duration, interrupted=interrupted)
-    if not interrupted and rows:
-        summary["figures"] = [str(f) for f in write_figures(rows, p.sweep, p.out)]
-        summary["worst_logs"] = log_worst(p.sc, rows, p.sweep, p.master, p.n, p.out / "worst")
+    try:
+        if not interrupted and rows:
+            summary["figures"] = [str(f) for f in write_figures(rows, p.sweep, p.out)]
+            summary["worst_logs"] = log_worst(p.sc, rows, p.sweep, p.master, p.n, p.out / "worst")
+    except KeyboardInterrupt:  # Ctrl-C during the figures or worst/: the summary is still written
+        summary["interrupted"] = True
     write_summary(p.out / "summary.json", summary)
     return summary
 
 
+@command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.sweep") -> int:
     args = parse_args(argv, prog)
-    try:
-        p = plan(args)
+    p = plan(args)
+    with p.lock:
         tasks = p.tasks()
         started = time.perf_counter()
         rows, interrupted = execute(p, tasks, args)
-    except ScenarioError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    summary = write_results(p, args, rows, interrupted, time.perf_counter() - started)
+        summary = write_results(p, args, rows, interrupted, time.perf_counter() - started)
     print(json.dumps(summary, indent=2) if args.json else summary_text(summary, p.out))
-    if interrupted:
+    if summary["interrupted"]:
         print(f"interrupted: {len(rows)}/{p.n} episodes kept in {p.out}; continue with --resume", file=sys.stderr)
-        return 130
-    return 0 if summary["pass"] else 1
+        return Exit.INTERRUPTED
+    return Exit.OK if summary["pass"] else Exit.CRITERIA_FAILED
 
 
 def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: int, n: int,
@@ -160,13 +181,19 @@ def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: in
     files: list[str] = []
     factors = design(sweep, master, n)
     for r in worst(rows, sweep.keep_worst):
-        if r["status"] == "error":
+        if r["status"] in UNFINISHED:  # no log to rebuild: it raised, hung or crashed
             continue
         i = r["index"]
         ep, params = episode_scenario(sc, sweep, r["seed"], factors[i])
         ep = ep.model_copy(update={"name": f"{sc.name}_episode{i}"})
-        _, _, record = run_logged(ep, folder, mcap=True, rerun=True, params=params)
+        logged = sorted(str(f) for f in folder.glob(f"{ep.name}_*_seed{ep.seed}.*") if f.suffix in (".mcap", ".rrd"))
+        if len(logged) >= 2:  # a resumed sweep logged it already
+            files += logged[:2]
+            continue
+        traj, _, record = run_logged(ep, folder, mcap=True, rerun=True, params=params)
         files += [f for f in record["files"] if f.endswith((".mcap", ".rrd"))]
+        if traj.status == "interrupted":
+            raise KeyboardInterrupt
     return files
 
 

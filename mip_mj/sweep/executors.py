@@ -1,37 +1,23 @@
 """Executors: run sweep tasks and yield their results rows as they finish (in any order).
 
-``run_local``: in this process (one worker) or a pool of local worker processes;
+``run_local``: a pool of local worker processes (:mod:`mip_mj.sweep.pool`);
 ``run_ray``: on a Ray cluster (or a local Ray runtime).
 """
 
 from __future__ import annotations
 
-import signal
 from collections.abc import Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
 from mip_mj.scenario import Scenario, ScenarioError
+from mip_mj.sweep.pool import run_pool
 from mip_mj.sweep.task import Task, run_episode
 
 
-def run_local(sc: Scenario, tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
-    """The tasks' rows, from ``workers`` local processes (1: in this process, in order)."""
-    if workers <= 1:
-        for task in tasks:
-            yield run_episode(sc, *task)
-        return
-    # Workers ignore Ctrl-C: the parent catches it, keeps what finished and stops the rest.
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=signal.signal,
-                               initargs=(signal.SIGINT, signal.SIG_IGN))
-    pending: set[Future] = {pool.submit(run_episode, sc, *t) for t in tasks}
-    try:
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                yield fut.result()
-    finally:
-        pool.shutdown(wait=not pending, cancel_futures=True)
+def run_local(sc: Scenario, tasks: list[Task], workers: int, timeout: float) -> Iterator[dict[str, Any]]:
+    """The tasks' rows, from ``workers`` local worker processes (also for one: a hanging or
+    crashing episode is then a ``timeout`` or ``crashed`` row, not the end of the sweep)."""
+    return run_pool(sc, tasks, workers, timeout)
 
 
 def run_ray(sc: Scenario, tasks: list[Task], address: str | None) -> Iterator[dict[str, Any]]:

@@ -2,7 +2,8 @@
 
 ``sweep.json``: the sweep's configuration (scenario, master seed, episodes), written once;
 ``episodes.jsonl``: the journal, one finished row per line, appended and flushed as episodes
-finish (what ``--resume`` reads back); ``results.csv``: one row per episode in index order
+finish (what ``--resume`` reads back; a torn last line is dropped and its episode redone);
+``.sweep.lock``: held (flock) by the sweep running in the folder; ``results.csv``: one row per episode in index order
 (floats as ``repr``, so they read back exactly); ``summary.json``. The files the sweep rewrites
 are replaced atomically.
 """
@@ -10,11 +11,13 @@ are replaced atomically.
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
 import os
+import sys
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -64,7 +67,7 @@ def replace_atomic(path: Path, write: Callable[[Path], None]) -> None:
 
 def journaled(out: Path, rows: Iterable[dict[str, Any]]) -> Iterator[dict[str, Any]]:
     """Pass the rows through, appending each to ``out/episodes.jsonl`` (flushed: a kill loses
-    at most the line it cuts, which ``prepare_out`` skips)."""
+    at most the line it cuts, which :func:`read_journal` drops)."""
     with open(out / "episodes.jsonl", "a") as log:
         for row in rows:
             log.write(json.dumps(row) + "\n")
@@ -72,27 +75,63 @@ def journaled(out: Path, rows: Iterable[dict[str, Any]]) -> Iterator[dict[str, A
             yield row
 
 
-def prepare_out(out: Path, config: dict[str, Any], resume: bool) -> dict[int, dict[str, Any]]:
+def lock(out: Path) -> IO[str]:
+    """Hold ``out/.sweep.lock`` (flock) for as long as the returned file stays open, or
+    ScenarioError when another sweep holds it (two ``--resume`` never run the same episodes)."""
+    f = open(out / ".sweep.lock", "a")  # held open for the whole command
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.close()
+        raise ScenarioError(f"{out}: another sweep is running in this folder (it holds {out}/.sweep.lock)") from None
+    return f
+
+
+def read_journal(out: Path) -> dict[int, dict[str, Any]]:
+    """The finished rows of ``out/episodes.jsonl``. A torn line (a killed sweep) is reported and
+    dropped, and the journal rewritten without it, so its episode is run again."""
+    journal = out / "episodes.jsonl"
+    if not journal.exists():
+        return {}
+    done: dict[int, dict[str, Any]] = {}
+    good, torn = [], []
+    for number, line in enumerate(journal.read_text().splitlines(), 1):
+        try:
+            row = json.loads(line)
+            if not isinstance(row, dict) or not {"index", "seed", "status", "success"} <= row.keys():
+                raise ValueError(line)
+        except ValueError:
+            torn.append(number)
+            continue
+        done[row["index"]] = row
+        good.append(line)
+    if torn or (good and not journal.read_bytes().endswith(b"\n")):
+        for number in torn:
+            print(f"note: {journal}: line {number} is torn (a killed sweep); its episode runs again", file=sys.stderr)
+        replace_atomic(journal, lambda p: p.write_text("".join(f"{line}\n" for line in good)))
+    return done
+
+
+def prepare_out(out: Path, config: dict[str, Any], resume: bool) -> tuple[dict[int, dict[str, Any]], IO[str]]:
     """Create the output folder, or check it belongs to this sweep when resuming; returns the
-    episodes already finished there."""
+    episodes already finished there and the folder's lock (:func:`lock`), held by the caller."""
     cfg = out / "sweep.json"
+    if resume and not out.is_dir():
+        raise ScenarioError(f"{out}: nothing to resume")
+    if not resume and (cfg.exists() or (out / "results.csv").exists()):
+        raise ScenarioError(f"{out} already holds a sweep; use --resume to continue it or another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    held = lock(out)
     if cfg.exists() or (out / "results.csv").exists():
         if not resume:
+            held.close()
             raise ScenarioError(f"{out} already holds a sweep; use --resume to continue it or another --out")
         if json.loads(cfg.read_text()) != json.loads(json.dumps(config)):
+            held.close()
             raise ScenarioError(f"{out}/sweep.json: a different sweep (scenario, seed or -n); not resuming")
-        done = {}
-        progress = out / "episodes.jsonl"
-        if progress.exists():
-            for line in progress.read_text().splitlines():
-                try:
-                    row = json.loads(line)
-                except json.JSONDecodeError:  # a line cut by a kill
-                    continue
-                done[row["index"]] = row
-        return done
+        return read_journal(out), held
     if resume:
+        held.close()
         raise ScenarioError(f"{out}: nothing to resume")
-    out.mkdir(parents=True, exist_ok=True)
     write_atomic(cfg, lambda p: p.write_text(json.dumps(config, indent=2) + "\n"))
-    return {}
+    return {}, held

@@ -37,3 +37,16 @@ def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[s
         row.update(success=False, status="error", reason=f"{type(e).__name__}: {e}")
     row["wall_s"] = time.perf_counter() - t0
     return row
+
+
+#: Statuses of rows whose episode did not finish in its worker (no metrics; not re-run for worst/).
+UNFINISHED = ("error", "timeout", "crashed")
+
+
+def failure_row(sc: Scenario, task: Task, status: str, reason: str, wall_s: float) -> dict[str, Any]:
+    """The row of an episode that produced none (``timeout``: killed past --episode-timeout;
+    ``crashed``: its worker process died)."""
+    index, seed, factors = task
+    _, params = episode_scenario(sc, sc.sweep or Sweep(), seed, factors)
+    return {"index": index, "seed": seed, **{k: getattr(params, k) for k in TABLE1},
+            "success": False, "status": status, "reason": reason, "wall_s": wall_s}

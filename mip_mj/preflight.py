@@ -1,0 +1,92 @@
+"""Checks made once before any episode runs, so that bad input is exit 2 with nothing
+written: the controller's design, the MuJoCo model compiled with the scenario's parameters
+and timestep, and the episode's memory and log size against their limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mip_mj.controllers import Controller
+from mip_mj.episode import make_controller
+from mip_mj.exit_codes import one_line
+from mip_mj.plant import MODEL_PATH, model_spec
+from mip_mj.scenario import Scenario, ScenarioError
+
+MB = 1 << 20
+#: Default limits (MiB), raised with ``--max-memory`` / ``--max-log-size``.
+DEFAULT_MAX_MEMORY_MB = 4096
+DEFAULT_MAX_LOG_MB = 4096
+#: The interpreter with numpy, MuJoCo, Rerun and foxglove loaded (measured peak RSS of a 1 s run).
+BASE_MEMORY_B = 250 * MB
+#: Peak bytes per control sample while an episode is simulated and logged (the Trajectory, its
+#: truncated copy and the Rerun columns; measured from the peak RSS of 60 s and 300 s runs).
+MEMORY_PER_SAMPLE_B = 1500
+#: Log bytes per control sample (measured on disturbance.yaml at the default 1 kHz).
+MCAP_PER_SAMPLE_B = 260
+RRD_PER_SAMPLE_B = 170
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The most memory (MiB) one episode may take, and the most log bytes (MiB) it may write."""
+
+    max_memory_mb: float = DEFAULT_MAX_MEMORY_MB
+    max_log_mb: float = DEFAULT_MAX_LOG_MB
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """An episode's expected peak memory and log size, bytes."""
+
+    samples: int
+    memory_b: float
+    log_b: float
+
+
+def estimate(sc: Scenario, mcap: bool = True, rerun: bool = True) -> Estimate:
+    """The peak memory and the log size of ``sc``'s episode, from its number of control samples."""
+    n = sc.sim.duration / sc.sim.control_period + 1
+    log = n * ((MCAP_PER_SAMPLE_B if mcap else 0) + (RRD_PER_SAMPLE_B if rerun else 0))
+    return Estimate(int(min(n, 2**62)), BASE_MEMORY_B + n * MEMORY_PER_SAMPLE_B, log)
+
+
+def check_size(sc: Scenario, limits: Limits, mcap: bool = True, rerun: bool = True) -> Estimate:
+    """The estimate, or ScenarioError naming it and the option that raises the limit."""
+    est = estimate(sc, mcap, rerun)
+    what = f"{sc.source}: sim.duration {sc.sim.duration:g} s at control_period {sc.sim.control_period:g} s"
+    if est.memory_b > limits.max_memory_mb * MB:
+        raise ScenarioError(f"{what} needs about {est.memory_b / MB:,.4g} MiB of memory, more than the "
+                            f"limit {limits.max_memory_mb:g} MiB (raise it with --max-memory MIB)")
+    if est.log_b > limits.max_log_mb * MB:
+        raise ScenarioError(f"{what} would write about {est.log_b / MB:,.4g} MiB of logs, more than the "
+                            f"limit {limits.max_log_mb:g} MiB (raise it with --max-log-size MIB, or --no-mcap/"
+                            "--no-rerun)")
+    return est
+
+
+def compile_model(sc: Scenario) -> None:
+    """Compile the scenario's robot (nominal parameters, its timestep) as the episode will;
+    ScenarioError naming the model when MuJoCo refuses it."""
+    path = sc.model_path() or MODEL_PATH
+    try:
+        spec = model_spec(sc.base_params(), path)
+        spec.option.timestep = sc.sim.timestep
+        spec.compile()
+    except Exception as e:  # MuJoCo raises ValueError; a file that is not MJCF may raise others
+        raise ScenarioError(f"{sc.source}: robot: MuJoCo cannot compile {path}: {one_line(e)}") from None
+
+
+def design(sc: Scenario) -> Controller:
+    """The scenario's controller, or ScenarioError when its design fails."""
+    try:
+        return make_controller(sc)
+    except ValueError as e:
+        raise ScenarioError(f"{sc.source}: controller: {e}") from None
+
+
+def check(sc: Scenario, limits: Limits, mcap: bool = True, rerun: bool = True) -> Controller:
+    """Everything checked before the episode: sizes, the model, the controller (built once)."""
+    check_size(sc, limits, mcap, rerun)
+    compile_model(sc)
+    return design(sc)
