@@ -68,6 +68,11 @@ def _series(rec: rr.RecordingStream, path: str, names: list[str], times: rr.Time
     rec.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=values))
 
 
+#: How long the recording's flush to disk may take (s): a full disk stalls Rerun's file sink
+#: forever, and the flush then raises instead of hanging the command.
+FLUSH_TIMEOUT_S = 120.0
+
+
 def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str | None = None,
           pose_every: int = 1) -> Path:
     """Write ``traj`` as an .rrd at ``path`` (atomically: a temporary name, then renamed)."""
@@ -78,7 +83,7 @@ def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str
     try:
         rec.save(str(tmp), default_blueprint=blueprint())
         log_recording(rec, traj, model, pose_every)
-        rec.flush()
+        rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
         rec.disconnect()
         os.link(tmp, path)
     finally:
