@@ -222,8 +222,8 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
         while True:
             k = ep.k
             if sink is not None and k - written >= every:
-                sink(traj, written, k)
-                written = k
+                i0, written = written, k  # before the call: an interrupt after it must not log i0:k twice
+                sink(traj, i0, k)
             meas = observe()
             if meas is None:
                 break
@@ -233,10 +233,13 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
             except Exception as e:  # a controller that raises or returns a bad value; MuJoCo refusing
                 ep.end("error", f"{type(e).__name__} at t = {t[k]:.3f} s: {' '.join(str(e).split())}")
                 break
+        if sink is not None and traj.n > written:
+            i0, written = written, traj.n
+            sink(traj, i0, traj.n)
     except KeyboardInterrupt:  # Ctrl-C / SIGTERM: keep what ran when the caller asks to
         if not keep_on_interrupt:
             raise
         ep.end("interrupted", f"interrupted at t = {t[max(traj.n - 1, 0)]:.3f} s")
-    if sink is not None and traj.n > written:
-        sink(traj, written, traj.n)
+        if sink is not None and traj.n > written:
+            sink(traj, written, traj.n)
     return ep.result()

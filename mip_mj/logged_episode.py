@@ -5,13 +5,15 @@ temporary name and renamed when complete, never over an existing file."""
 from __future__ import annotations
 
 import json
+import signal
+import threading
 from pathlib import Path
 
 import mujoco
 
 import mip_mj
 from mip_mj.controllers import Controller
-from mip_mj.episode import episode_params, simulate
+from mip_mj.episode import ChunkSink, episode_params, simulate
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import npz
 from mip_mj.logs import rerun as rerun_log
@@ -21,6 +23,29 @@ from mip_mj.params import MipParams
 from mip_mj.scenario import Scenario
 from mip_mj.summary import as_json
 from mip_mj.trajectory import Trajectory
+
+
+class Uninterrupted:
+    """A chunk sink whose calls Ctrl-C and SIGTERM do not cut: a signal arriving while a chunk
+    is written is raised (as KeyboardInterrupt) once the chunk is complete."""
+
+    def __init__(self, sink: ChunkSink) -> None:
+        self.sink = sink
+
+    def __call__(self, traj: Trajectory, i0: int, i1: int) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            self.sink(traj, i0, i1)
+            return
+        caught: list[int] = []
+        previous = {s: signal.signal(s, lambda signum, _frame: caught.append(signum))
+                    for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            self.sink(traj, i0, i1)
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+        if caught:
+            raise KeyboardInterrupt(signal.Signals(caught[0]).name)
 
 
 def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: MipParams | None = None,
@@ -52,8 +77,8 @@ def _write(sc: Scenario, files: dict[str, Path], mcap: bool, rerun: bool, params
                     "source": sc.source}}
     sink = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every) if mcap else None
     try:
-        traj = simulate(sc, params, sink=sink, on_model=sink.open if sink else None, controller=controller,
-                        keep_on_interrupt=True)
+        traj = simulate(sc, params, sink=Uninterrupted(sink) if sink else None,
+                        on_model=sink.open if sink else None, controller=controller, keep_on_interrupt=True)
         if sink:
             sink.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
     except BaseException:

@@ -23,7 +23,6 @@ from foxglove.messages import FrameTransform, Quaternion, Timestamp, Vector3
 from mip_mj.plant import WHEELS
 from mip_mj.trajectory import DISTURBANCE_NAMES, STATE_NAMES, Trajectory, control_names
 
-
 #: foxglove-sdk logs one line per message that fails to be written (a full disk: thousands);
 #: the failure is raised by the chunk's flush and reported once, so these lines are dropped.
 logging.getLogger("foxglove.log_sink_set").setLevel(logging.CRITICAL)

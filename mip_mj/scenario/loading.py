@@ -137,6 +137,8 @@ def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scena
         raise ScenarioError(f"{src}: cannot read: {e.strerror}") from None
     if len(raw) > MAX_YAML_BYTES:
         raise ScenarioError(f"{src}: file larger than {MAX_YAML_BYTES} bytes")
+    if not raw.strip():
+        raise ScenarioError(f"{src}: empty scenario file (at least a name or one key is expected)")
     try:
         doc = yaml.load(raw.decode("utf-8"), Loader=_BoundedLoader)
         _check_expanded_size(doc)
@@ -145,7 +147,7 @@ def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scena
     except yaml.YAMLError as e:
         raise ScenarioError(f"{src}: invalid YAML: {' '.join(str(e).split())}") from None
     if doc is None:
-        raise ScenarioError(f"{src}: empty scenario file (at least a name or one key is expected)")
+        raise ScenarioError(f"{src}: empty scenario file (only comments; at least one key is expected)")
     if not isinstance(doc, dict):
         raise ScenarioError(f"{src}: (top level): expected a mapping of keys, got {type(doc).__name__}")
     for assignment in overrides:
