@@ -17,14 +17,16 @@ MB = 1 << 20
 #: Default limits (MiB), raised with ``--max-memory`` / ``--max-log-size``.
 DEFAULT_MAX_MEMORY_MB = 4096
 DEFAULT_MAX_LOG_MB = 4096
-#: The interpreter with numpy, MuJoCo, Rerun and foxglove loaded (measured peak RSS of a 1 s run).
-BASE_MEMORY_B = 250 * MB
+#: The interpreter with numpy, MuJoCo, Rerun and foxglove loaded, and what a run holds besides
+#: its samples (peak RSS of `mip-mj run disturbance --set disturbances=[]`: 275 MiB at 1 s,
+#: 366 MiB at 60 s, 626 MiB at 300 s, /usr/bin/time -v; 2026-12-13).
+BASE_MEMORY_B = 300 * MB
 #: Peak bytes per control sample while an episode is simulated and logged (the Trajectory, its
-#: truncated copy and the Rerun columns; measured from the peak RSS of 60 s and 300 s runs).
-MEMORY_PER_SAMPLE_B = 1500
-#: Log bytes per control sample (measured on disturbance.yaml at the default 1 kHz).
-MCAP_PER_SAMPLE_B = 260
-RRD_PER_SAMPLE_B = 170
+#: truncated copy and the Rerun columns): the slope of those peaks, 1136 B, rounded up.
+MEMORY_PER_SAMPLE_B = 1150
+#: Log bytes per control sample (the same 300 s run at 1 kHz: 78.3 MB of MCAP, 67.0 MB of .rrd).
+MCAP_PER_SAMPLE_B = 262
+RRD_PER_SAMPLE_B = 224
 
 
 @dataclass(frozen=True)
