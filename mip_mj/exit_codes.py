@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import errno
 import functools
+import os
 import signal
 import sys
 import traceback
@@ -29,6 +30,11 @@ class Exit(IntEnum):
 
 class RunFailedError(Exception):
     """The run itself failed (exit 3); ``str()`` is the one-line message."""
+
+
+class WriterStalledError(RunFailedError):
+    """A log writer stopped (a full disk) and its threads would block the interpreter's exit:
+    the command prints its line and ends the process at once (``os._exit``)."""
 
 
 class Interrupted(KeyboardInterrupt):
@@ -59,6 +65,14 @@ def _message(e: BaseException) -> tuple[Exit, str]:
     return Exit.RUN_FAILED, f"error: {type(e).__name__}: {one_line(e)} (--debug shows the traceback)"
 
 
+def _stalled(e: BaseException | None) -> bool:
+    while e is not None:
+        if isinstance(e, WriterStalledError):
+            return True
+        e = e.__cause__ or e.__context__
+    return False
+
+
 def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
     """Wrap ``main(argv) -> int``: strips ``--debug`` from argv, makes SIGTERM an interrupt,
     and maps ScenarioError → 2, RunFailedError / disk full / any other exception → 3,
@@ -83,6 +97,10 @@ def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
             if debug:
                 traceback.print_exc()
             print(text, file=sys.stderr)
+            if _stalled(e):
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(int(code))
             return int(code)
         finally:
             if previous is not None:

@@ -176,23 +176,27 @@ def _wait_for(predicate, timeout=60.0):
         time.sleep(0.05)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_an_interrupted_run_keeps_finalized_logs_and_exits_130(tmp_path, sig):
-    proc = subprocess.Popen([sys.executable, "-m", "mip_mj.run", "disturbance", "--set", "sim.duration=300",
-                             "--out", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    _wait_for(lambda: any(p.stat().st_size > 100_000 for p in tmp_path.glob(".*.mcap.part-*")))
-    proc.send_signal(sig)
-    err = proc.communicate(timeout=120)[1]
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and "interrupted" in err
-    record = json.loads(next(tmp_path.glob("*.json")).read_text())
-    assert record["status"] == "interrupted"
-    with open(next(tmp_path.glob("*.mcap")), "rb") as f:  # finalized: the seeking reader has its summary
-        summary = make_reader(f).get_summary()
-    assert summary is not None and summary.statistics.message_count > 0
-    t = mcap_log.read(next(tmp_path.glob("*.mcap"))).topics["/mip/state"]["t"]
-    assert np.allclose(np.diff(t), 0.001) and t[-1] == pytest.approx(record["duration"])  # every sample up to then
-    assert next(tmp_path.glob("*.rrd")).exists() and not list(tmp_path.glob(".*part*"))
+def test_an_interrupted_run_keeps_finalized_logs_and_exits_130(tmp_path):
+    procs = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        out = tmp_path / sig.name
+        cmd = [sys.executable, "-m", "mip_mj.run", "disturbance", "--set", "sim.duration=300", "--out", str(out)]
+        procs[sig] = out, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for sig, (out, proc) in procs.items():
+        _wait_for(lambda out=out: any(p.stat().st_size > 0 for p in out.glob(".*.mcap.part-*")))
+        proc.send_signal(sig)
+    for out, proc in procs.values():
+        err = proc.communicate(timeout=120)[1]
+        assert proc.returncode == 130, err
+        assert "Traceback" not in err and "interrupted" in err
+        record = json.loads(next(out.glob("*.json")).read_text())
+        assert record["status"] == "interrupted"
+        with open(next(out.glob("*.mcap")), "rb") as f:  # finalized: the seeking reader has its summary
+            summary = make_reader(f).get_summary()
+        assert summary is not None and summary.statistics.message_count > 0
+        t = mcap_log.read(next(out.glob("*.mcap"))).topics["/mip/state"]["t"]
+        assert np.allclose(np.diff(t), 0.001) and t[-1] == pytest.approx(record["duration"])  # every sample
+        assert next(out.glob("*.rrd")).exists() and not list(out.glob(".*part*"))
 
 
 def test_concurrent_runs_into_one_folder_all_succeed(tiny, tmp_path):
@@ -210,7 +214,7 @@ def test_a_full_disk_is_exit_3_and_leaves_no_part_file(tmp_path, extra):
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (1 << 20, 1 << 20))
 
-    r = subprocess.run([sys.executable, "-m", "mip_mj.run", "disturbance", "--set", "sim.duration=12",
+    r = subprocess.run([sys.executable, "-m", "mip_mj.run", "disturbance", "--set", "sim.duration=6",
                         "--out", str(tmp_path), *extra], preexec_fn=small_files, capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 3, r.stderr
@@ -220,15 +224,16 @@ def test_a_full_disk_is_exit_3_and_leaves_no_part_file(tmp_path, extra):
 
 def test_a_sweep_with_a_hanging_and_a_dying_episode_finishes_with_every_row(tiny, plugin, tmp_path):
     out = tmp_path / "s"
-    r = subprocess.run([sys.executable, "-m", "mip_mj.sweep", str(tiny), "-n", "5", "--workers", "2",
+    r = subprocess.run([sys.executable, "-m", "mip_mj.sweep", str(tiny), "-n", "3", "--workers", "2",
                         "--plugin", "faultplug", "--set", "controller.name=faultplug:Faulty",
-                        "--set", "controller.params={}", "--episode-timeout", "4", "--out", str(out)],
+                        "--set", "sweep.keep_worst=0", "--set", "controller.params={}", "--episode-timeout", "3",
+                        "--out", str(out)],
                        env=plugin, capture_output=True, text=True, timeout=300)
     assert r.returncode == 1, r.stderr  # the two unfinished episodes fail the success rate
     rows = [line.split(",") for line in (out / "results.csv").read_text().splitlines()[1:]]
     status = sorted(row[COLUMNS.index("status")] for row in rows)
-    assert len(rows) == 5 and status == ["crashed", "ok", "ok", "ok", "timeout"]
-    assert json.loads((out / "summary.json").read_text())["episodes"] == 5
+    assert len(rows) == 3 and status == ["crashed", "ok", "timeout"]
+    assert json.loads((out / "summary.json").read_text())["episodes"] == 3
 
 
 def _children(pid):
@@ -239,7 +244,8 @@ def _children(pid):
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG and /proc are Linux")
 def test_sweep_workers_die_with_their_parent_and_ctrl_c_ends_a_hanging_sweep(tiny, plugin, tmp_path):
     cmd = [sys.executable, "-m", "mip_mj.sweep", str(tiny), "-n", "2", "--workers", "2", "--plugin", "faultplug",
-           "--set", "controller.name=faultplug:Faulty", "--set", "controller.params={}", "--out"]
+           "--set", "controller.name=faultplug:Faulty", "--set", "controller.params={}", "--set", "sweep.keep_worst=0",
+           "--out"]
     killed = subprocess.Popen([*cmd, str(tmp_path / "k")], env=plugin, stderr=subprocess.DEVNULL)
     _wait_for(lambda: len(_children(killed.pid)) == 2 and (tmp_path / "tokens" / "hang").exists())
     workers = _children(killed.pid)

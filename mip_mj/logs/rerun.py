@@ -16,6 +16,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from mip_mj.logs import rrd_flush
 from mip_mj.plant import WHEELS
 from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES, Trajectory
 
@@ -68,11 +69,6 @@ def _series(rec: rr.RecordingStream, path: str, names: list[str], times: rr.Time
     rec.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=values))
 
 
-#: How long the recording's flush to disk may take (s): a full disk stalls Rerun's file sink
-#: forever, and the flush then raises instead of hanging the command.
-FLUSH_TIMEOUT_S = 120.0
-
-
 def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str | None = None,
           pose_every: int = 1) -> Path:
     """Write ``traj`` as an .rrd at ``path`` (atomically: a temporary name, then renamed)."""
@@ -83,7 +79,7 @@ def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str
     try:
         rec.save(str(tmp), default_blueprint=blueprint())
         log_recording(rec, traj, model, pose_every)
-        rec.flush(timeout_sec=FLUSH_TIMEOUT_S)
+        rrd_flush.flush(rec, tmp)  # raises, not hangs, on a full disk
         rec.disconnect()
         os.link(tmp, path)
     finally:
