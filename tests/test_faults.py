@@ -183,7 +183,7 @@ def test_an_interrupted_run_keeps_finalized_logs_and_exits_130(tmp_path):
         cmd = [sys.executable, "-m", "mip_mj.run", "disturbance", "--set", "sim.duration=300", "--out", str(out)]
         procs[sig] = out, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     for sig, (out, proc) in procs.items():
-        _wait_for(lambda out=out: any(p.stat().st_size > 0 for p in out.glob(".*.mcap.part-*")))
+        _wait_for(lambda out=out: any(p.stat().st_size > 50_000 for p in out.glob(".*.mcap.part-*")))  # 1st chunk
         proc.send_signal(sig)
     for out, proc in procs.values():
         err = proc.communicate(timeout=120)[1]
