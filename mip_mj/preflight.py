@@ -24,8 +24,9 @@ BASE_MEMORY_B = 300 * MB
 #: Peak bytes per control sample while an episode is simulated and logged (the Trajectory, its
 #: truncated copy and the Rerun columns): the slope of those peaks, 1136 B, rounded up.
 MEMORY_PER_SAMPLE_B = 1150
-#: Log bytes per control sample (the same 300 s run at 1 kHz: 78.3 MB of MCAP, 67.0 MB of .rrd).
-MCAP_PER_SAMPLE_B = 262
+#: Log bytes per control sample at 1 kHz (the same 300 s run: 67.0 MB of .rrd; with the disturbance
+#: channel, 3600 s of disturbance.yaml: 1025.8 MB of MCAP, 285 B per sample).
+MCAP_PER_SAMPLE_B = 285
 RRD_PER_SAMPLE_B = 224
 
 
