@@ -66,7 +66,9 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
     else:
         print(f"scenario {sc.name} ({sc.source}), seed {sc.seed}")
         print(side_by_side(records))
-    return 0 if all(r["success"] for r in records) else 1
+    if any(r["status"] == "error" for r in records):
+        return Exit.RUN_FAILED
+    return Exit.OK if all(r["success"] for r in records) else Exit.CRITERIA_FAILED
 
 
 @command
