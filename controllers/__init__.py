@@ -5,18 +5,21 @@ state of the same shape; outputs are wheel torques ``[T1, T2]`` in N·m (T1 = ri
 Nothing here imports MuJoCo, so a controller runs on the linear model and on the robot alike.
 """
 
-from mip_mj.controllers import discrete, h2, pid, policy, smc, surface  # noqa: F401  (registers the built-in controllers)
+# Importing the modules registers the built-in controllers.
+from mip_mj.controllers import discrete, h2, pid, policy, smc, surface  # noqa: F401
 from mip_mj.controllers.base import (
     Controller,
     SmallSignal,
+    allow_plugins,
     available,
     check_params,
     lookup,
     make,
     parameter_model,
+    plugins,
     register,
     unregister,
 )
 
-__all__ = ["Controller", "SmallSignal", "available", "check_params", "lookup", "make", "parameter_model", "register",
-           "unregister"]
+__all__ = ["Controller", "SmallSignal", "allow_plugins", "available", "check_params", "lookup", "make",
+           "parameter_model", "plugins", "register", "unregister"]

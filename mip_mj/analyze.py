@@ -19,8 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from mip_mj import options
 from mip_mj import scenario as scenario_mod
-from mip_mj.run import design
+from mip_mj.exit_codes import Exit, command
+from mip_mj.preflight import design
 from mip_mj.sampled import GAIN_MARGIN, Analysis, analyse_law, box, sampling_aware_boundary_layer
 from mip_mj.scenario import Scenario, ScenarioError
 
@@ -35,6 +37,7 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument("--boundary-layer", action="store_true",
                    help=f"also compute the sampling-aware boundary layer (gain margin {GAIN_MARGIN:g})")
+    options.add_to(p)
     return p.parse_args(argv)
 
 
@@ -81,20 +84,18 @@ def text(sc: Scenario, an: Analysis) -> str:
     return "\n".join(lines)
 
 
+@command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.analyze") -> int:
     args = parse_args(argv, prog)
-    try:
-        sc = scenario_mod.load(args.scenario, args.set)
-        an = analyse(sc)
-        rec = record(sc, an)
-        if args.boundary_layer:
-            try:
-                rec["sampling_aware_boundary_layer"] = sampling_aware_boundary_layer(sc)
-            except ValueError as e:
-                raise ScenarioError(f"{sc.source}: controller.params.boundary_layer: {e}") from None
-    except ScenarioError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    options.apply(args)
+    sc = scenario_mod.load(args.scenario, args.set)
+    an = analyse(sc)
+    rec = record(sc, an)
+    if args.boundary_layer:
+        try:
+            rec["sampling_aware_boundary_layer"] = sampling_aware_boundary_layer(sc)
+        except ValueError as e:
+            raise ScenarioError(f"{sc.source}: controller.params.boundary_layer: {e}") from None
     if args.json:
         print(json.dumps(rec, indent=2))
     else:
@@ -102,7 +103,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.analyze") 
         if args.boundary_layer:
             print(f"sampling-aware boundary_layer {rec['sampling_aware_boundary_layer']:.6g} "
                   f"(Schur on every corner with the switching gain ×{GAIN_MARGIN:g})")
-    return 0 if an.schur else 1
+    return Exit.OK if an.schur else Exit.CRITERIA_FAILED
 
 
 if __name__ == "__main__":

@@ -31,7 +31,9 @@ from mip_mj.controllers.base import Kernel
 from mip_mj.plant_kernel import read_state
 
 if TYPE_CHECKING:
-    from mip_mj.episode import ChunkSink, Episode
+    from collections.abc import Callable
+
+    from mip_mj.episode import Episode
 
 #: Set to 1 to always run the Python loop (tests, debugging).
 PYTHON_LOOP_ENV = "MIP_MJ_PYTHON_LOOP"
@@ -143,9 +145,10 @@ def plan(ep: Episode, ctrl: Controller) -> Plan | None:
     return Plan(kern, *disturbance_table(ep))
 
 
-def run(ep: Episode, pl: Plan, sink: ChunkSink | None, every: int) -> None:
-    """Drive ``ep`` to its end through :func:`run_chunk`, calling ``sink`` every ``every``
-    samples exactly as :func:`mip_mj.episode.simulate` does; leaves ``ep`` ended."""
+def stepper(ep: Episode, pl: Plan) -> Callable[[int], bool]:
+    """``advance(k_stop)``: run ``ep`` through :func:`run_chunk` up to sample ``k_stop`` (or its
+    end); False once it has ended, as the Python loop would have ended it. The caller
+    (:func:`mip_mj.episode.simulate`) calls its sink between chunks."""
     m, d, traj = ep.model, ep.data, ep.traj
     body = ep.dist.body if ep.dist else int(m.body("chassis").id)
     dofs = np.array(ep.dist.dof if ep.dist else (0, 0), dtype=np.int64)
@@ -157,18 +160,15 @@ def run(ep: Episode, pl: Plan, sink: ChunkSink | None, every: int) -> None:
     delay = int(getattr(ep.sim, "control_delay", 0) or 0)
     consts = (float(ep.limit), float(ep.fall), 0.5 * ep.sim.control_period)
     cur, delayed, ptrs = np.zeros(8), np.zeros((delay, 2)), (m._address, d._address)
-    kern, written = pl.kernel, 0
-    while True:
-        k = ep.k
-        if sink is not None and k - written >= every:
-            sink(traj, written, k)
-            written = k
-        end, outcome = run_chunk(k, min(k + every, ep.n_ctrl + 1), ep.n_ctrl, ptrs, ep.ratio, kern.law,
+    kern = pl.kernel
+
+    def advance(k_stop: int) -> bool:
+        end, outcome = run_chunk(ep.k, min(k_stop, ep.n_ctrl + 1), ep.n_ctrl, ptrs, ep.ratio, kern.law,
                                  kern.params, kern.state, mj, log, noise, events, cur, delayed, consts)
         ep.k = int(end)
         traj.n = ep.k if outcome == RUNNING else ep.k + 1
         if outcome == RUNNING:
-            continue
+            return True
         if outcome == LAST_SAMPLE:
             ep.end(traj.status, traj.reason)
         elif outcome == FALLEN:
@@ -177,6 +177,6 @@ def run(ep: Episode, pl: Plan, sink: ChunkSink | None, every: int) -> None:
             ep.act(traj.u_cmd[ep.k].copy(), traj.signals[ep.k].copy())  # ends with its reason
         else:
             ep.end("diverged", f"MuJoCo instability (bad qacc/qpos/qvel) after t = {float(traj.t[ep.k]):.3f} s")
-        break
-    if sink is not None and traj.n > written:
-        sink(traj, written, traj.n)
+        return False
+
+    return advance

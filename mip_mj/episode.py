@@ -165,7 +165,8 @@ class Episode:
         t = float(traj.t[k])
         T1, T2 = float(cmd[0]), float(cmd[1])
         if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):  # NaN fails too
-            self.end("diverged", f"controller returned torque {T1:g}, {T2:g} at t = {t:.3f} s")
+            status = "diverged" if math.isfinite(T1 + T2) else "error"  # NaN/inf: a controller fault
+            self.end(status, f"controller returned torque {T1:g}, {T2:g} at t = {t:.3f} s")
             return False
         if self.delay:
             slot = self.pending[k % self.delay]  # holds the command of sample k − d
@@ -208,7 +209,7 @@ class Episode:
 def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
              sink: ChunkSink | None = None, chunk_seconds: float = 1.0,
              on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None,
-             controller: controllers.Controller | None = None) -> Trajectory:
+             controller: controllers.Controller | None = None, keep_on_interrupt: bool = False) -> Trajectory:
     """Run one episode. ``params`` defaults to :func:`episode_params`; ``seed`` to the
     scenario's; ``controller`` to :func:`make_controller` (pass one already built to build it
     only once). Falls and divergence end the episode early with ``status``/``reason``.
@@ -216,7 +217,10 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     ``on_model(model, traj)`` is called once the model is compiled (a logger opens its file);
     ``sink`` receives each ``chunk_seconds`` of finished samples while the episode runs.
     Built-in controllers run on the compiled loop (:mod:`mip_mj.compiled_loop`, the same
-    samples bit for bit) unless ``MIP_MJ_PYTHON_LOOP=1`` or a disturbance needs the state."""
+    samples bit for bit) unless ``MIP_MJ_PYTHON_LOOP=1`` or a disturbance needs the state.
+
+A controller that raises or returns a bad value ends it with status ``error``; with
+    ``keep_on_interrupt``, Ctrl-C (KeyboardInterrupt) ends it with status ``interrupted``."""
     ep = Episode(scenario, params, seed, keep_mjcf=on_model is not None)
     ctrl = make_controller(scenario) if controller is None else controller
     ctrl.reset()
@@ -225,23 +229,49 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     if on_model is not None:
         on_model(ep.model, traj)
     every = max(1, round(chunk_seconds / scenario.sim.control_period))
-    compiled = compiled_loop.plan(ep, ctrl)
-    if compiled is not None:  # a built-in controller and tabulated disturbances
-        compiled_loop.run(ep, compiled, sink, every)
-        return ep.result()
+    compiled = compiled_loop.plan(ep, ctrl)  # a built-in controller and tabulated disturbances
+    advance = python_stepper(ep, ctrl) if compiled is None else compiled_loop.stepper(ep, compiled)
     written = 0
-    t, ref, signals = traj.t, traj.reference, ctrl.signals
-    observe, act = ep.observe, ep.act
-    while True:
-        k = ep.k
-        if sink is not None and k - written >= every:
-            sink(traj, written, k)
-            written = k
-        meas = observe()
-        if meas is None:
-            break
-        if not act(ctrl(float(t[k]), meas, ref[k]), signals):
-            break
-    if sink is not None and traj.n > written:
-        sink(traj, written, traj.n)
+    try:
+        while True:
+            k = ep.k
+            if k - written >= every:  # a chunk of `every` samples is final
+                i0, written = written, k  # before the call: an interrupt after it must not log i0:k twice
+                if sink is not None:
+                    sink(traj, i0, k)
+            if not advance(written + every):
+                break
+        if sink is not None and traj.n > written:
+            i0, written = written, traj.n
+            sink(traj, i0, traj.n)
+    except KeyboardInterrupt:  # Ctrl-C / SIGTERM: keep what ran when the caller asks to
+        if not keep_on_interrupt:
+            raise
+        ep.end("interrupted", f"interrupted at t = {traj.t[max(traj.n - 1, 0)]:.3f} s")
+        if sink is not None and traj.n > written:
+            sink(traj, written, traj.n)
     return ep.result()
+
+
+def python_stepper(ep: Episode, ctrl: controllers.Controller) -> Callable[[int], bool]:
+    """``advance(k_stop)``: observe and act up to sample ``k_stop`` (or the end) with a Python
+    controller; False once the episode has ended. A controller that raises or returns a bad
+    value (or MuJoCo refusing it) ends the episode with status ``error``."""
+    t, ref, signals = ep.traj.t, ep.traj.reference, ctrl.signals
+    observe, act = ep.observe, ep.act
+
+    def advance(k_stop: int) -> bool:
+        while ep.k < k_stop:
+            k = ep.k
+            meas = observe()
+            if meas is None:
+                return False
+            try:
+                if not act(ctrl(float(t[k]), meas, ref[k]), signals):
+                    return False
+            except Exception as e:
+                ep.end("error", f"{type(e).__name__} at t = {t[k]:.3f} s: {' '.join(str(e).split())}")
+                return False
+        return True
+
+    return advance

@@ -5,23 +5,48 @@ temporary name and renamed when complete, never over an existing file."""
 from __future__ import annotations
 
 import json
+import signal
+import threading
 from pathlib import Path
 
 import mujoco
 
 import mip_mj
 from mip_mj.controllers import Controller
-from mip_mj.episode import episode_params, simulate
+from mip_mj.episode import ChunkSink, episode_params, simulate
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import npz
 from mip_mj.logs import rerun as rerun_log
 from mip_mj.outcome import Outcome, evaluate
-from mip_mj.output import unique_stem, write_atomic
+from mip_mj.output import release, unique_stem, write_atomic
 from mip_mj.params import MipParams
 from mip_mj.scenario import Scenario
 from mip_mj.summary import as_json
 from mip_mj.trajectory import Trajectory
 from mip_mj.windows import disturbance_windows
+
+
+class Uninterrupted:
+    """A chunk sink whose calls Ctrl-C and SIGTERM do not cut: a signal arriving while a chunk
+    is written is raised (as KeyboardInterrupt) once the chunk is complete."""
+
+    def __init__(self, sink: ChunkSink) -> None:
+        self.sink = sink
+
+    def __call__(self, traj: Trajectory, i0: int, i1: int) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            self.sink(traj, i0, i1)
+            return
+        caught: list[int] = []
+        previous = {s: signal.signal(s, lambda signum, _frame: caught.append(signum))
+                    for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            self.sink(traj, i0, i1)
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+        if caught:
+            raise KeyboardInterrupt(signal.Signals(caught[0]).name)
 
 
 def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: MipParams | None = None,
@@ -34,16 +59,27 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: Mip
     out_dir.mkdir(parents=True, exist_ok=True)
     suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if mcap else ())
                 + ((".rrd",) if rerun else ()))
-    pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
     stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
-    files = {s: stem.with_name(stem.name + s) for s in suffixes}
+    try:
+        return _write(sc, {s: stem.with_name(stem.name + s) for s in suffixes}, mcap, rerun, params, controller)
+    finally:
+        release(stem)
+
+
+def _write(sc: Scenario, files: dict[str, Path], mcap: bool, rerun: bool, params: MipParams | None,
+           controller: Controller | None) -> tuple[Trajectory, Outcome, dict]:
+    """The episode into ``files`` (suffix → path). Ctrl-C ends the episode (status
+    ``interrupted``) and the logs of what ran are still written; any error while writing
+    removes the unfinished file and is raised."""
+    pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
     params = episode_params(sc, sc.seed) if params is None else params
     meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
             "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
                     "source": sc.source}}
     sink = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every) if mcap else None
     try:
-        traj = simulate(sc, params, sink=sink, on_model=sink.open if sink else None, controller=controller)
+        traj = simulate(sc, params, sink=Uninterrupted(sink) if sink else None,
+                        on_model=sink.open if sink else None, controller=controller, keep_on_interrupt=True)
         if sink:
             sink.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
     except BaseException:

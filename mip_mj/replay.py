@@ -6,7 +6,10 @@ the MJCF attached to the log, and the plots. ``--save`` writes that recording; `
 serves the web viewer (headless machines) on 127.0.0.1 unless ``--bind`` says otherwise, and
 prints the URL that opens the recording; otherwise the desktop viewer opens where there
 is a display. The viewer ends with this command (Ctrl-C, SIGTERM, or this process dying),
-and a recording rebuilt for viewing is deleted when it ends.
+and a recording rebuilt for viewing is deleted when it ends. A file that is not an episode
+log (empty, corrupt, truncated past recovery, a directory, another format) is exit 2 with
+one line; what ``--save`` writes is verified as a Rerun recording (``rerun rrd verify``)
+before it is reported saved.
 """
 
 from __future__ import annotations
@@ -14,13 +17,16 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
+from mip_mj.exit_codes import Exit, RunFailedError, command, one_line
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import rerun as rerun_log
-from mip_mj.viewer import StopSignalError, WebServe, run_viewer, stop_on_signals
+from mip_mj.scenario import ScenarioError
+from mip_mj.viewer import StopSignalError, WebServe, run_viewer, stop_on_signals, viewer_binary
 from mip_mj.windows import disturbance_windows
 
 
@@ -28,6 +34,45 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) or sys.platform == "darwin"
 
 
+def verify_rrd(path: Path) -> str | None:
+    """None when ``path`` is a valid Rerun recording, else what ``rerun rrd verify`` says."""
+    try:
+        r = subprocess.run([viewer_binary(), "rrd", "verify", str(path)], capture_output=True, text=True,
+                           timeout=600)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return f"cannot run rerun rrd verify: {one_line(e)}"
+    lines = [line for line in (r.stderr + r.stdout).splitlines() if line.strip()]
+    return None if r.returncode == 0 else (lines[-1] if lines else f"rerun rrd verify exit code {r.returncode}")
+
+
+def check_source(src: Path) -> None:
+    """ScenarioError (exit 2) unless ``src`` is a non-empty file."""
+    if src.is_dir():
+        raise ScenarioError(f"{src}: is a directory, not an episode log (.mcap or .rrd)")
+    if not src.is_file():
+        raise ScenarioError(f"{src}: no such file")
+    if src.stat().st_size == 0:
+        raise ScenarioError(f"{src}: empty file, not an episode log")
+
+
+def rebuild(src: Path, rrd: Path) -> None:
+    """Write the Rerun recording of the MCAP log ``src`` at ``rrd`` (ScenarioError if unreadable)."""
+    try:
+        log = mcap_log.read(src)
+        traj = mcap_log.trajectory(log)
+    except Exception as e:  # corrupt chunks, foreign files: mcap, zstd, struct and json all raise
+        raise ScenarioError(f"{src}: cannot read as an episode log: {type(e).__name__}: {one_line(e)}") from None
+    if not log.complete:
+        print(f"note: {src} is truncated; recovered {traj.n} samples up to t = {traj.t[-1]:.3f} s",
+              file=sys.stderr)
+    sc = log.scenario
+    windows = disturbance_windows(sc.get("disturbances", []), sc.get("sim", {}).get("duration", 0.0))
+    rerun_log.write(rrd, traj, traj.model, recording_id=src.stem, pose_every=mcap_log.pose_every(log, traj),
+                    windows=windows)
+    print(f"rebuilt {traj.n} samples ({traj.t[-1]:.3f} s) → {rrd}" if traj.n else f"→ {rrd}")
+
+
+@command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.replay") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -42,52 +87,43 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.replay") -
     args = p.parse_args(argv)
     serve = WebServe(args.bind, args.port, args.grpc_port)
     src = Path(args.log)
-    if not src.is_file():
-        print(f"error: {src}: no such file", file=sys.stderr)
-        return 2
+    check_source(src)
     if not (args.save or args.web or has_display()):
-        print("error: no display here. Use --save OUT.rrd to write the recording, or --web to serve "
-              f"the web viewer (then open {serve.url()}).", file=sys.stderr)
-        return 2
+        raise ScenarioError("no display here. Use --save OUT.rrd to write the recording, or --web to serve "
+                            f"the web viewer (then open {serve.url()}).")
     save = Path(args.save) if args.save else None
     if save is not None and save.exists():
-        print(f"error: {save} exists; not overwriting", file=sys.stderr)
-        return 2
+        raise ScenarioError(f"{save} exists; not overwriting")
     tmp_dir: Path | None = None
     try:
         with stop_on_signals():  # SIGTERM / SIGHUP while rebuilding: still clean up
             if src.suffix == ".rrd":
+                problem = verify_rrd(src)
+                if problem is not None:
+                    raise ScenarioError(f"{src}: not a valid Rerun recording: {problem}")
                 rrd = src
                 if save is not None:
                     shutil.copyfile(src, save)
                     rrd = save
             else:
-                try:
-                    log = mcap_log.read(src)
-                    traj = mcap_log.trajectory(log)
-                except (OSError, ValueError, KeyError) as e:
-                    print(f"error: {src}: cannot read as an episode log: {e}", file=sys.stderr)
-                    return 2
-                if not log.complete:
-                    print(f"note: {src} is truncated; recovered {traj.n} samples up to t = {traj.t[-1]:.3f} s",
-                          file=sys.stderr)
                 if save is None:
                     tmp_dir = Path(tempfile.mkdtemp(prefix="mip-replay-"))
                 rrd = save or tmp_dir / (src.name.split(".mcap")[0].lstrip(".") + ".rrd")
-                sc = log.scenario
-                windows = disturbance_windows(sc.get("disturbances", []), sc.get("sim", {}).get("duration", 0.0))
-                rerun_log.write(rrd, traj, traj.model, recording_id=src.stem,
-                                pose_every=mcap_log.pose_every(log, traj), windows=windows)
-                print(f"rebuilt {traj.n} samples ({traj.t[-1]:.3f} s) → {rrd}" if traj.n else f"→ {rrd}")
-            if save is not None and not args.web:
-                print(f"saved {save}")
-                return 0
+                rebuild(src, rrd)
+            if save is not None:
+                problem = verify_rrd(save)
+                if problem is not None:
+                    save.unlink(missing_ok=True)
+                    raise RunFailedError(f"{save}: what was written is not a valid recording ({problem}); removed")
+                if not args.web:
+                    print(f"saved {save}")
+                    return Exit.OK
             if args.web:
                 print(f"serving the Rerun web viewer on {args.bind} (HTTP port {args.port}, gRPC port "
                       f"{args.grpc_port}); open\n  {serve.url()}\n(Ctrl-C to stop)", flush=True)
             return run_viewer([*(serve.args() if args.web else []), str(rrd)])
     except (KeyboardInterrupt, StopSignalError):
-        return 0
+        return Exit.OK  # closing the viewer is how a replay ends
     finally:
         if tmp_dir is not None:
             shutil.rmtree(tmp_dir, ignore_errors=True)

@@ -78,8 +78,8 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
 def test_ctrl_c_keeps_what_was_evaluated(tmp_path, monkeypatch):
     real = command.run_local
 
-    def interrupted_after_two(sc, tasks, workers):
-        for i, row in enumerate(real(sc, tasks, 1)):
+    def interrupted_after_two(sc, tasks, workers, timeout):
+        for i, row in enumerate(real(sc, tasks, 1, timeout)):
             if i == 2:
                 raise KeyboardInterrupt
             yield row

@@ -98,11 +98,11 @@ def test_a_fall_terminates_with_the_fall_penalty_and_a_failed_verdict():
         env.step(zero)
 
 
-def test_a_non_finite_torque_terminates_as_a_divergence():
+def test_a_non_finite_torque_terminates_as_a_controller_error():
     env = make("nominal", ["sim.duration=1.0"])
     env.reset(seed=0)
     _, _, terminated, _, info = env.step(np.array([np.nan, 0.0]))
-    assert terminated and info["status"] == "diverged"
+    assert terminated and info["status"] == "error"  # a NaN action is the policy's fault, not MuJoCo's
 
 
 def test_reward_terms_follow_their_weights():

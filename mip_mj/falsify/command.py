@@ -17,7 +17,9 @@ import sys
 import time
 from pathlib import Path
 
+from mip_mj import options, preflight
 from mip_mj import scenario as scenario_mod
+from mip_mj.exit_codes import Exit, command
 from mip_mj.falsify.outputs import write_outputs
 from mip_mj.falsify.search import Search, box_of, search
 from mip_mj.params import TABLE1
@@ -37,6 +39,9 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--ray-address", help="an existing Ray cluster (default: a local Ray runtime)")
     p.add_argument("--out", help="output folder (default: falsify/<scenario>_<seed>)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--episode-timeout", type=float, metavar="SECONDS",
+                   help="wall-clock limit of one episode (default: 300 s + 20 s per simulated second)")
+    options.add_to(p)
     return p.parse_args(argv)
 
 
@@ -64,26 +69,30 @@ def summary_text(result: Search, files: list[Path], wall_s: float) -> str:
     return "\n".join(lines)
 
 
+@command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") -> int:
     args = parse_args(argv, prog)
-    try:
-        sc = scenario_mod.load(args.scenario, args.set)
-        box = box_of(sc)
-        seed = sc.seed if args.seed is None else args.seed
-        if args.budget < 1 or args.workers < 1 or seed < 0:
-            raise ScenarioError("--budget and --workers must be >= 1 and --seed >= 0")
-        if args.executor == "ray":
-            list(run_ray(sc, [], args.ray_address))  # raises ScenarioError when Ray is missing; starts it
-        out = Path(args.out or Path("falsify") / f"{sc.name}_{seed}")
-        if (out / "evaluations.csv").exists() or (out / "worst.yaml").exists():
-            raise ScenarioError(f"{out} already holds a search; choose another --out")
-    except ScenarioError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    limits = options.apply(args)
+    sc = scenario_mod.load(args.scenario, args.set)
+    box = box_of(sc)
+    seed = sc.seed if args.seed is None else args.seed
+    if args.budget < 1 or args.workers < 1 or seed < 0:
+        raise ScenarioError("--budget and --workers must be >= 1 and --seed >= 0")
+    timeout = 300 + 20 * sc.sim.duration if args.episode_timeout is None else args.episode_timeout
+    if not timeout > 0:
+        raise ScenarioError("--episode-timeout must be > 0 s")
+    preflight.check(sc, limits)  # every episode runs this scenario's model and controller design
+    if args.executor == "ray":
+        list(run_ray(sc, [], args.ray_address))  # raises ScenarioError when Ray is missing; starts it
+    out = Path(args.out or Path("falsify") / f"{sc.name}_{seed}")
+    if (out / "evaluations.csv").exists() or (out / "worst.yaml").exists():
+        raise ScenarioError(f"{out} already holds a search; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
 
     def run_tasks(tasks):
-        return run_ray(sc, tasks, args.ray_address) if args.executor == "ray" else run_local(sc, tasks, args.workers)
+        if args.executor == "ray":
+            return run_ray(sc, tasks, args.ray_address)
+        return run_local(sc, tasks, args.workers, timeout)
 
     progress = Progress(args.budget, 0)
     started = time.perf_counter()
@@ -97,5 +106,5 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") 
     print(summary_text(result, files, wall))
     if result.stopped == "interrupted":
         print(f"interrupted: {len(result.rows)}/{args.budget} episodes kept in {out}", file=sys.stderr)
-        return 130
-    return 1 if result.found_failure else 0
+        return Exit.INTERRUPTED
+    return Exit.CRITERIA_FAILED if result.found_failure else Exit.OK

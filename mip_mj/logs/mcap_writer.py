@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import time
@@ -22,6 +23,10 @@ from mip_mj.logs.foxglove_scene import scene_update, timestamp
 from mip_mj.logs.mcap_schema import json_schema, metadata_records
 from mip_mj.plant import WHEELS
 from mip_mj.trajectory import DISTURBANCE_NAMES, STATE_NAMES, Trajectory, control_names
+
+#: foxglove-sdk logs one line per message that fails to be written (a full disk: thousands);
+#: the failure is raised by the chunk's flush and reported once, so these lines are dropped.
+logging.getLogger("foxglove.log_sink_set").setLevel(logging.CRITICAL)
 
 
 def _wheel_geometry(model: mujoco.MjModel) -> tuple[dict[str, np.ndarray], dict[str, int]]:
@@ -97,9 +102,10 @@ class McapSink:
     def close(self, meta: dict[str, Any] | None = None) -> Path:
         """Finish the file and move it to its final name."""
         assert self.writer is not None
-        self._write_metadata(meta or {})
-        self.writer.close()
         try:
+            self._write_metadata(meta or {})
+            writer, self.writer = self.writer, None
+            writer.close()
             os.link(self.tmp, self.path)
         finally:
             self.tmp.unlink(missing_ok=True)
@@ -115,9 +121,15 @@ class McapSink:
             self.writer.write_metadata(name, record)
 
     def abort(self) -> None:
-        if self.writer is not None:
-            self.writer.close()
-        self.tmp.unlink(missing_ok=True)
+        """Drop the unfinished file (after an error; closing may fail again on a full disk)."""
+        writer, self.writer = self.writer, None
+        try:
+            if writer is not None:
+                writer.close()
+        except Exception:  # the error being handled is the one to report
+            pass
+        finally:
+            self.tmp.unlink(missing_ok=True)
 
 
 def _encode(names: tuple[str, ...], t: float, row: list[float]) -> bytes:

@@ -23,6 +23,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from mip_mj.logs import rrd_flush
 from mip_mj.plant import WHEELS
 from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES, Trajectory
 from mip_mj.windows import Window
@@ -140,7 +141,7 @@ def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str
     try:
         rec.save(str(tmp), default_blueprint=blueprint(unit_views(traj), events=bool(windows)))
         log_recording(rec, traj, model, pose_every, windows)
-        rec.flush()
+        rrd_flush.flush(rec, tmp)  # raises, not hangs, on a full disk
         rec.disconnect()
         os.link(tmp, path)
     finally:
