@@ -38,8 +38,9 @@ class MipMjEnv(gym.Env):
     """The mobile inverted pendulum of a scenario (``scenario``: a shipped name, a path or a
     :class:`Scenario`; ``overrides``: ``--set``-style ``"key.path=value"`` strings).
 
-    ``terminated``: the robot fell (``|φ| > success.fall_angle``) or the simulation
-    diverged, or the action was not finite (status ``error``); ``truncated``: the scenario's ``sim.duration`` was reached. ``info`` always
+    ``terminated``: the robot fell (``|φ| > success.fall_angle``), the simulation diverged,
+    or the action was not finite (status ``error``); ``truncated``: the scenario's
+    ``sim.duration`` was reached. ``info`` always
     has ``t`` (s), the true ``state`` and the applied ``torque`` (the verdict's inputs, per
     sample); after ``reset`` the episode ``seed`` and the drawn ``params``; at the end,
     ``status``, ``reason`` and ``outcome`` (success, failures, metrics from
