@@ -1,4 +1,9 @@
-"""The controller interface and the registry that scenarios pick controllers from."""
+"""The controller interface and the registry that scenarios pick controllers from.
+
+(Over 250 lines: the interface, its parameter declaration, its small-signal and kernel
+records and the registry with its plug-in gating are one contract a controller author reads
+in one place.)
+"""
 
 from __future__ import annotations
 

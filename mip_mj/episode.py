@@ -4,6 +4,10 @@ Physics runs at the model's timestep; the controller runs every ``sim.control_pe
 with its torques held in between (zero-order hold) and clipped to the actuator limit; with
 ``sim.control_delay`` = d each command is applied d control periods late (zero torque before).
 The episode is a pure function of (scenario, parameter set, seed).
+
+(Over 250 lines because the loop's three parts stay side by side on purpose: the Episode
+state machine, the chunked/interruptible driver, and the Python stepper the compiled loop
+must match sample by sample.)
 """
 
 from __future__ import annotations

@@ -12,10 +12,11 @@ One module a job:
 ``command``     the command: arguments, progress, orchestration, summary text, worst-episode logs
 """
 
-from mip_mj.sweep.command import Plan, Progress, log_worst, main, parse_args, summary_text
+from mip_mj.sweep.command import Plan, log_worst, main, parse_args, summary_text
 from mip_mj.sweep.designs import Factors, design, episode_scenario, episode_seeds
 from mip_mj.sweep.executors import run_local, run_ray
 from mip_mj.sweep.figures import write_figures
+from mip_mj.sweep.progress import Progress
 from mip_mj.sweep.results import COLUMNS, METRIC_KEYS, prepare_out, write_csv
 from mip_mj.sweep.standalone import scenario_yaml, standalone_scenario, write_scenario
 from mip_mj.sweep.statistics import margin, percentile, settle, summarize, worst

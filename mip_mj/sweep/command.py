@@ -37,6 +37,7 @@ from mip_mj.scenario import Scenario, ScenarioError, Sweep
 from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
 from mip_mj.sweep.executors import run_local, run_ray
 from mip_mj.sweep.figures import write_figures
+from mip_mj.sweep.progress import Progress
 from mip_mj.sweep.results import journaled, prepare_out, write_csv, write_summary
 from mip_mj.sweep.standalone import scenario_yaml, standalone_scenario, write_scenario
 from mip_mj.sweep.statistics import summarize, worst
@@ -44,25 +45,6 @@ from mip_mj.sweep.task import UNFINISHED, Task
 
 #: The most episodes one sweep may plan (its design, journal and results.csv stay in the MB range).
 MAX_EPISODES = 1_000_000
-
-
-class Progress:
-    """A progress bar on a terminal (tqdm), nothing otherwise."""
-
-    def __init__(self, total: int, initial: int) -> None:
-        self.bar = None
-        if sys.stderr.isatty():
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, initial=initial, unit="ep", file=sys.stderr)
-
-    def update(self) -> None:
-        if self.bar is not None:
-            self.bar.update(1)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
