@@ -60,6 +60,8 @@ def rebuild(src: Path, rrd: Path) -> None:
     try:
         log = mcap_log.read(src)
         traj = mcap_log.trajectory(log)
+    except StopSignalError:  # SIGTERM while reading: stopping, not a bad file
+        raise
     except Exception as e:  # corrupt chunks, foreign files: mcap, zstd, struct and json all raise
         raise ScenarioError(f"{src}: cannot read as an episode log: {type(e).__name__}: {one_line(e)}") from None
     if not log.complete:

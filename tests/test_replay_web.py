@@ -106,3 +106,16 @@ def test_web_viewer_ends_when_the_replay_is_killed(mcap_file, tmp_path):
         time.sleep(0.2)
     assert listening(web) == [] and listening(grpc) == []
     assert processes_with(f"--port {grpc}") == []
+
+
+def test_a_stop_signal_while_rebuilding_is_not_reported_as_a_bad_file(tmp_path, monkeypatch):
+    """SIGTERM during the (long) rebuild of a big log stops the replay; it is no corrupt input."""
+    from mip_mj import replay as replay_cmd
+    from mip_mj.viewer import StopSignalError
+
+    def stopped(path):
+        raise StopSignalError(15)
+
+    monkeypatch.setattr(replay_cmd.mcap_log, "read", stopped)
+    with pytest.raises(StopSignalError):
+        replay_cmd.rebuild(tmp_path / "x.mcap", tmp_path / "x.rrd")
