@@ -30,6 +30,7 @@ import numpy as np
 from mip_mj import compiled_loop, controllers
 from mip_mj.bench_timing import BareStep, best_of, command_wall_s, cpu_name, first_run_s, paired
 from mip_mj.episode import make_controller, simulate
+from mip_mj.exit_codes import Exit, command
 from mip_mj.linear import simulate_linear, state_space
 from mip_mj.logged_episode import run_logged
 from mip_mj.plant import MODEL_PATH, StateMap, compile_model, model_spec
@@ -182,6 +183,7 @@ def table(r: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+@command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.bench") -> int:
     p = argparse.ArgumentParser(prog=prog, description=__doc__)
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
@@ -189,7 +191,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.bench") ->
     args = p.parse_args(argv)
     r = measure(args.quick)
     print(json.dumps(r, indent=2) if args.json else table(r))
-    return 0
+    return Exit.OK
 
 
 if __name__ == "__main__":
