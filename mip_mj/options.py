@@ -10,7 +10,7 @@ import importlib
 from mip_mj import controllers
 from mip_mj.exit_codes import one_line
 from mip_mj.preflight import DEFAULT_MAX_LOG_MB, DEFAULT_MAX_MEMORY_MB, Limits
-from mip_mj.scenario import ScenarioError
+from mip_mj.scenario import Scenario, ScenarioError
 
 
 def add_to(p: argparse.ArgumentParser) -> None:
@@ -36,3 +36,18 @@ def apply(args: argparse.Namespace) -> Limits:
     if not (args.max_memory > 0 and args.max_log_size > 0):
         raise ScenarioError("--max-memory and --max-log-size must be > 0 (MiB)")
     return Limits(args.max_memory, args.max_log_size)
+
+
+def add_episode_timeout(p: argparse.ArgumentParser) -> None:
+    """``--episode-timeout SECONDS`` for the commands that run episodes in worker processes."""
+    p.add_argument("--episode-timeout", type=float, metavar="SECONDS",
+                   help="wall-clock limit of one episode: past it, a timeout row (default: 300 s + 20 s per "
+                        "simulated second)")
+
+
+def episode_timeout(args: argparse.Namespace, sc: Scenario) -> float:
+    """One episode's wall-clock limit in s (ScenarioError unless > 0)."""
+    timeout = 300 + 20 * sc.sim.duration if args.episode_timeout is None else args.episode_timeout
+    if not timeout > 0:
+        raise ScenarioError("--episode-timeout must be > 0 s")
+    return timeout

@@ -39,8 +39,7 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--ray-address", help="an existing Ray cluster (default: a local Ray runtime)")
     p.add_argument("--out", help="output folder (default: falsify/<scenario>_<seed>)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--episode-timeout", type=float, metavar="SECONDS",
-                   help="wall-clock limit of one episode (default: 300 s + 20 s per simulated second)")
+    options.add_episode_timeout(p)
     options.add_to(p)
     return p.parse_args(argv)
 
@@ -78,9 +77,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") 
     seed = sc.seed if args.seed is None else args.seed
     if args.budget < 1 or args.workers < 1 or seed < 0:
         raise ScenarioError("--budget and --workers must be >= 1 and --seed >= 0")
-    timeout = 300 + 20 * sc.sim.duration if args.episode_timeout is None else args.episode_timeout
-    if not timeout > 0:
-        raise ScenarioError("--episode-timeout must be > 0 s")
+    timeout = options.episode_timeout(args, sc)
     preflight.check(sc, limits)  # every episode runs this scenario's model and controller design
     if args.executor == "ray":
         list(run_ray(sc, [], args.ray_address))  # raises ScenarioError when Ray is missing; starts it

@@ -63,9 +63,7 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--resume", action="store_true", help="continue a sweep in --out")
     p.add_argument("--write-scenario", type=int, metavar="INDEX",
                    help="print episode INDEX as a standalone scenario (YAML) and exit; runs nothing")
-    p.add_argument("--episode-timeout", type=float, metavar="SECONDS",
-                   help="wall-clock limit of one episode: past it, a timeout row (default: 300 s + 20 s per "
-                        "simulated second)")
+    options.add_episode_timeout(p)
     options.add_to(p)
     return p.parse_args(argv)
 
@@ -106,9 +104,7 @@ def plan(args: argparse.Namespace) -> Plan:
     before any worker starts (ScenarioError: bad input, nothing written)."""
     limits = options.apply(args)
     sc, sweep, master, n = settings(args)
-    timeout = 300 + 20 * sc.sim.duration if args.episode_timeout is None else args.episode_timeout
-    if not timeout > 0:
-        raise ScenarioError("--episode-timeout must be > 0 s")
+    timeout = options.episode_timeout(args, sc)
     preflight.check(sc, limits)  # every episode runs this scenario's model and controller design
     out = Path(args.out or Path("sweeps") / f"{sc.name}_{master}")
     config = {"scenario": sc.model_dump(mode="json"), "master_seed": master, "episodes": n}
