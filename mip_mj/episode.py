@@ -72,8 +72,9 @@ def make_controller(scenario: Scenario) -> controllers.Controller:
 #: MuJoCo's mjMAXVAL: a larger control is zeroed by MuJoCo with a warning, so the loop stops first.
 MAX_TORQUE = 1e10
 
-#: Called as ``sink(traj, i0, i1)`` when samples i0:i1 of the (preallocated) trajectory are final.
-ChunkSink = Callable[[Trajectory, int, int], None]
+#: Called as ``sink(chunk)`` with each chunk of final samples (:meth:`Trajectory.piece`: its
+#: ``n`` rows are the episode's samples ``start … start + n − 1``).
+ChunkSink = Callable[[Trajectory], None]
 
 
 class Episode:
@@ -242,18 +243,18 @@ A controller that raises or returns a bad value ends it with status ``error``; w
             if k - written >= every:  # a chunk of `every` samples is final
                 i0, written = written, k  # before the call: an interrupt after it must not log i0:k twice
                 if sink is not None:
-                    sink(traj, i0, k)
+                    sink(traj.piece(i0, k))
             if not advance(written + every):
                 break
         if sink is not None and traj.n > written:
             i0, written = written, traj.n
-            sink(traj, i0, traj.n)
+            sink(traj.piece(i0, traj.n))
     except KeyboardInterrupt:  # Ctrl-C / SIGTERM: keep what ran when the caller asks to
         if not keep_on_interrupt:
             raise
         ep.end("interrupted", f"interrupted at t = {traj.t[max(traj.n - 1, 0)]:.3f} s")
         if sink is not None and traj.n > written:
-            sink(traj, written, traj.n)
+            sink(traj.piece(written, traj.n))
     return ep.result()
 
 

@@ -33,15 +33,15 @@ class Uninterrupted:
     def __init__(self, sink: ChunkSink) -> None:
         self.sink = sink
 
-    def __call__(self, traj: Trajectory, i0: int, i1: int) -> None:
+    def __call__(self, chunk: Trajectory) -> None:
         if threading.current_thread() is not threading.main_thread():
-            self.sink(traj, i0, i1)
+            self.sink(chunk)
             return
         caught: list[int] = []
         previous = {s: signal.signal(s, lambda signum, _frame: caught.append(signum))
                     for s in (signal.SIGINT, signal.SIGTERM)}
         try:
-            self.sink(traj, i0, i1)
+            self.sink(chunk)
         finally:
             for s, handler in previous.items():
                 signal.signal(s, handler)

@@ -56,6 +56,7 @@ class Trajectory:
     controller: str = ""  # the controller's registry name
     model: mujoco.MjModel | None = field(default=None, repr=False)  # the compiled robot
     mjcf: str | None = field(default=None, repr=False)  # its XML, when a logger asked for it
+    start: int = 0  # the episode's sample index of row 0 (a chunk handed to a log sink starts later)
 
     @classmethod
     def allocate(cls, n: int, nq: int, signal_names: tuple[str, ...], **fields) -> Trajectory:
@@ -72,6 +73,13 @@ class Trajectory:
         arrays = {k: getattr(self, k)[:n].copy() for k in ARRAY_FIELDS}
         return Trajectory(**arrays, **{k: getattr(self, k) for k in RECORD_FIELDS})
 
+    def piece(self, i0: int, i1: int) -> Trajectory:
+        """Rows ``i0:i1`` as a Trajectory of views (no copy): ``n = i1 - i0``, ``start`` the
+        episode's index of row ``i0``. What a log sink receives, one chunk at a time."""
+        arrays = {k: getattr(self, k)[i0:i1] for k in ARRAY_FIELDS}
+        fields = {k: getattr(self, k) for k in RECORD_FIELDS if k not in ("n", "start")}
+        return Trajectory(**arrays, **fields, n=i1 - i0, start=self.start + i0)
+
     def column(self, name: str) -> np.ndarray:
         """A state column by its paper name (``"phi"``, ``"x_dot"``, ...)."""
         return self.state[: self.n, STATE_NAMES.index(name)]
@@ -82,4 +90,4 @@ class Trajectory:
 
 
 ARRAY_FIELDS = ("t", "state", "measured", "reference", "u_cmd", "u", "disturbance", "signals", "qpos")
-RECORD_FIELDS = ("signal_names", "status", "reason", "n", "seed", "params", "controller", "model", "mjcf")
+RECORD_FIELDS = ("signal_names", "status", "reason", "n", "seed", "params", "controller", "model", "mjcf", "start")

@@ -19,10 +19,10 @@ def both(sc, monkeypatch, sink=None):
     calls = ([], [])
     ep = Episode(sc)
     assert compiled_loop.plan(ep, make_controller(sc)) is not None, "expected the compiled loop to apply"
-    a = simulate(sc, sink=lambda tr, i0, i1: calls[0].append((i0, i1)))
+    a = simulate(sc, sink=lambda c: calls[0].append((c.start, c.start + c.n)))
     with monkeypatch.context() as m:
         m.setenv(compiled_loop.PYTHON_LOOP_ENV, "1")
-        b = simulate(sc, sink=lambda tr, i0, i1: calls[1].append((i0, i1)))
+        b = simulate(sc, sink=lambda c: calls[1].append((c.start, c.start + c.n)))
     return a, b, calls
 
 

@@ -116,9 +116,9 @@ KILLED = textwrap.dedent("""
     from mip_mj.scenario import load
     sc = load(sys.argv[1], ["sim.duration=60"])
     sink = McapSink(Path(sys.argv[2]), {"run": {"seed": 0}}, True)
-    def chunk(traj, i0, i1):
-        sink(traj, i0, i1)
-        print(f"{traj.t[i1 - 1]:.6f}", flush=True)
+    def chunk(piece):
+        sink(piece)
+        print(f"{piece.t[-1]:.6f}", flush=True)
     simulate(sc, sink=chunk, on_model=sink.open)
 """)
 

@@ -80,8 +80,9 @@ class McapSink:
         self.writer.attach(log_time=self.origin_ns, create_time=time.time_ns(), name="model.xml",
                            media_type="application/xml", data=(traj.mjcf or "").encode())
 
-    def __call__(self, traj: Trajectory, i0: int, i1: int) -> None:
-        """Log samples ``i0:i1`` of ``traj`` and flush them to disk."""
+    def __call__(self, chunk: Trajectory) -> None:
+        """Log the samples of ``chunk`` (:meth:`Trajectory.piece`) and flush them to disk."""
+        traj, i0, i1 = chunk, 0, chunk.n
         t = traj.t[i0:i1].tolist()
         ns = [self.origin_ns + round(v * 1e9) for v in t]
         if i1 > i0:  # the robot's shapes, again every flushed second: a seek or a cut log still has them
@@ -93,7 +94,7 @@ class McapSink:
             rows = columns[column].tolist()
             for tk, nk, row in zip(t, ns, rows, strict=True):
                 ch.log(_encode(names, tk, row), log_time=nk)
-        first = -(-i0 // self.pose_every) * self.pose_every
+        first = -(-chunk.start // self.pose_every) * self.pose_every - chunk.start  # poses on the episode's grid
         for i in range(first, i1, self.pose_every):
             for frame in frame_transforms(traj.qpos[i], ns[i - i0], self.offsets, self.qadr):
                 self.tf.log(frame, log_time=ns[i - i0])
