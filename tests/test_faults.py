@@ -225,9 +225,13 @@ def test_a_full_disk_is_exit_3_and_leaves_no_part_file(tmp_path, extra):
     assert not list(tmp_path.glob("*part*")) and not list(tmp_path.glob(".*"))
 
 
-def test_a_sweep_with_a_hanging_and_a_dying_episode_finishes_with_every_row(tiny, plugin, tmp_path):
+@pytest.mark.parametrize("executor", ["local", "ray"])
+def test_a_sweep_with_a_hanging_and_a_dying_episode_finishes_with_every_row(tiny, plugin, tmp_path, executor):
+    if executor == "ray":
+        pytest.importorskip("ray")
     out = tmp_path / "s"
     r = subprocess.run([sys.executable, "-m", "mip_mj.sweep", str(tiny), "-n", "3", "--workers", "2",
+                        "--executor", executor,
                         "--plugin", "faultplug", "--set", "controller.name=faultplug:Faulty",
                         "--set", "sweep.keep_worst=0", "--set", "controller.params={}", "--episode-timeout", "3",
                         "--out", str(out)],

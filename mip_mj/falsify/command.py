@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") 
 
     def run_tasks(tasks):
         if args.executor == "ray":
-            return run_ray(sc, tasks, args.ray_address)
+            return run_ray(sc, tasks, args.ray_address, timeout)
         return run_local(sc, tasks, args.workers, timeout)
 
     progress = Progress(args.budget, 0)

@@ -118,7 +118,7 @@ def execute(p: Plan, tasks: list[Task], args: argparse.Namespace) -> tuple[list[
     rows = list(p.done.values())
     progress = Progress(p.n, len(p.done))
     try:
-        source = (run_ray(p.sc, tasks, args.ray_address) if args.executor == "ray"
+        source = (run_ray(p.sc, tasks, args.ray_address, p.timeout) if args.executor == "ray"
                   else run_local(p.sc, tasks, args.workers, p.timeout))
         for row in journaled(p.out, source):
             rows.append(row)
