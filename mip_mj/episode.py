@@ -252,6 +252,8 @@ A controller that raises or returns a bad value ends it with status ``error``; w
     except KeyboardInterrupt:  # Ctrl-C / SIGTERM: keep what ran when the caller asks to
         if not keep_on_interrupt:
             raise
+        if traj.n == 0:  # before the first sample: record the initial state (nothing was simulated)
+            ep.observe()
         ep.end("interrupted", f"interrupted at t = {traj.t[max(traj.n - 1, 0)]:.3f} s")
         if sink is not None and traj.n > written:
             sink(traj.piece(written, traj.n))

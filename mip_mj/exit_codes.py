@@ -17,6 +17,8 @@ import traceback
 from collections.abc import Callable
 from enum import IntEnum
 
+import mujoco
+
 from mip_mj.scenario import ScenarioError
 
 
@@ -73,16 +75,25 @@ def _stalled(e: BaseException | None) -> bool:
     return False
 
 
+def _no_mujoco_log_file() -> None:
+    """MuJoCo appends its warnings to ``MUJOCO_LOG.TXT`` in the current folder (a rejected model
+    would leave one behind: bad input writes nothing); they still go to the console."""
+    config = mujoco.MjLogConfig.get()
+    config.logto_file = False
+    mujoco.MjLogConfig.set(config)
+
+
 def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
     """Wrap ``main(argv) -> int``: strips ``--debug`` from argv, makes SIGTERM an interrupt,
-    and maps ScenarioError → 2, RunFailedError / disk full / any other exception → 3,
-    Ctrl-C / SIGTERM → 130, each as one line on stderr."""
+    keeps MuJoCo from writing ``MUJOCO_LOG.TXT``, and maps ScenarioError → 2, RunFailedError /
+    disk full / any other exception → 3, Ctrl-C / SIGTERM → 130, each as one line on stderr."""
 
     @functools.wraps(main)
     def wrapped(argv: list[str] | None = None, prog: str | None = None) -> int:
         argv = list(sys.argv[1:] if argv is None else argv)
         debug = "--debug" in argv
         argv = [a for a in argv if a != "--debug"]
+        _no_mujoco_log_file()
         previous = None
         try:
             previous = signal.signal(signal.SIGTERM, _on_sigterm)

@@ -17,7 +17,7 @@ import pytest
 from conftest import registered
 from mcap.reader import make_reader
 
-from mip_mj import controllers, replay, run, sweep
+from mip_mj import compiled_loop, controllers, episode, replay, run, sweep
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.scenario import load
 from mip_mj.scenario.loading import parse_value
@@ -100,7 +100,9 @@ def one_error_line(err: str, *words: str) -> None:
       " &c [*b,*b,*b,*b,*b,*b,*b,*b,*b,*b], &d [*c,*c,*c,*c,*c,*c,*c,*c,*c,*c], [*d,*d,*d,*d,*d]]"],
      ["alias expansion"]),
 ])
-def test_bad_input_is_exit_2_with_one_line_and_nothing_written(tiny, tmp_path, capsys, overrides, words):
+def test_bad_input_is_exit_2_with_one_line_and_nothing_written(tiny, tmp_path, capsys, monkeypatch, overrides,
+                                                               words):
+    monkeypatch.chdir(tmp_path)  # nothing written here either (MuJoCo's MUJOCO_LOG.TXT)
     out = tmp_path / "out"
     args = [str(tiny), "--out", str(out)] + [a for o in overrides for a in ("--set", o)]
     assert run.main(args) == 2
@@ -108,7 +110,7 @@ def test_bad_input_is_exit_2_with_one_line_and_nothing_written(tiny, tmp_path, c
     assert not out.exists()
     assert sweep.main([*args[:1], "--out", str(out / "s"), *args[3:]]) == 2
     one_error_line(capsys.readouterr().err, *words)
-    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.yaml"]
 
 
 def test_empty_scenario_is_bad_input_and_1e_3_is_a_number(tmp_path, capsys):
@@ -197,6 +199,23 @@ def test_an_interrupted_run_keeps_finalized_logs_and_exits_130(tmp_path):
         t = mcap_log.read(next(out.glob("*.mcap"))).topics["/mip/state"]["t"]
         assert np.allclose(np.diff(t), 0.001) and t[-1] == pytest.approx(record["duration"])  # every sample
         assert next(out.glob("*.rrd")).exists() and not list(out.glob(".*part*"))
+
+
+def test_an_interrupt_before_the_first_sample_keeps_the_initial_state(tiny, tmp_path, monkeypatch, capsys):
+    def interrupted(ep, ctrl):
+        def advance(k_stop):
+            raise KeyboardInterrupt  # as a SIGTERM arriving just as the loop starts
+
+        return advance
+
+    monkeypatch.setattr(episode, "python_stepper", interrupted)
+    monkeypatch.setenv(compiled_loop.PYTHON_LOOP_ENV, "1")
+    assert run.main([str(tiny), "--out", str(tmp_path)]) == 130
+    assert "Traceback" not in capsys.readouterr().err
+    record = json.loads(next(tmp_path.glob("*.json")).read_text())
+    assert record["status"] == "interrupted" and "t = 0.000 s" in record["reason"]
+    state = mcap_log.read(next(tmp_path.glob("*.mcap"))).topics["/mip/state"]
+    assert list(state["t"]) == [0.0] and not list(tmp_path.glob(".*part*"))
 
 
 def test_concurrent_runs_into_one_folder_all_succeed(tiny, tmp_path):
