@@ -83,7 +83,7 @@ def plugin(tmp_path, monkeypatch):
 def one_error_line(err: str, *words: str) -> None:
     lines = [line for line in err.splitlines() if line.strip()]
     assert "Traceback" not in err
-    assert sum(line.startswith("error:") for line in lines) == 1, err
+    assert len(lines) == 1 and lines[0].startswith("error:"), err
     assert all(w in err for w in words), err
 
 
@@ -95,6 +95,7 @@ def one_error_line(err: str, *words: str) -> None:
     (["disturbances.3.magnitude=1"], ["no list item"]),
     (["controller.name=h2", "controller.params={epsilon: 1}"], ["controller.params.epsilon", "it takes: Q, R"]),
     (["controller.params.boundary_layer=nan"], ["controller.params.boundary_layer"]),
+    (["sim.duration=-1", "sim.timestep=x"], ["sim.duration", "sim.timestep"]),  # two problems, one line
     (["controller.name=nosuch_module:X"], ["--plugin nosuch_module"]),
     (["robot.params=[&a [1,1,1,1,1,1,1,1,1,1], &b [*a,*a,*a,*a,*a,*a,*a,*a,*a,*a],"
       " &c [*b,*b,*b,*b,*b,*b,*b,*b,*b,*b], &d [*c,*c,*c,*c,*c,*c,*c,*c,*c,*c], [*d,*d,*d,*d,*d]]"],

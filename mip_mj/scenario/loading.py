@@ -39,14 +39,15 @@ def _check_expanded_size(doc: Any, limit: int = MAX_YAML_NODES) -> None:
 
 
 def _format(source: str, err: ValidationError) -> str:
-    lines = []
+    """Every problem pydantic found, on one line: ``source: path: what; path: what``."""
+    problems = []
     for e in err.errors():
         path = ".".join(str(p) for p in e["loc"]) or "(top level)"
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
-        lines.append(f"{source}: {path}: {msg}")
-    return "\n".join(lines)
+        problems.append(f"{path}: {' '.join(msg.split())}")
+    return f"{source}: " + "; ".join(problems)
 
 
 def parse_value(text: str) -> Any:
@@ -176,5 +177,6 @@ def _checked_controller(spec: ControllerSpec, source: str) -> ControllerSpec:
     try:
         params = controllers.check_params(spec.name, spec.params)
     except ValueError as e:
-        raise ScenarioError("\n".join(f"{source}: controller.{line}" for line in str(e).splitlines())) from None
+        problems = "; ".join(f"controller.{line}" for line in str(e).splitlines())
+        raise ScenarioError(f"{source}: {problems}") from None
     return spec.model_copy(update={"params": params})
