@@ -88,8 +88,9 @@ def test_log_time_is_the_wall_clock_start_plus_simulation_time(log_file):
     assert before <= log.origin_ns <= time.time_ns()
     assert int(log.metadata["log_time"]["origin_ns"]) == log.origin_ns
     with open(path, "rb") as f:
-        for _s, _ch, msg in make_reader(f).iter_messages(topics=["/mip/state"]):
-            assert msg.log_time == log.origin_ns + round(json.loads(msg.data)["t"] * 1e9)
+        for schema, _ch, msg in make_reader(f).iter_messages(topics=["/mip/state"]):
+            t = protobuf_class(schema.name, schema.data).FromString(msg.data).t  # every message carries t
+            assert msg.log_time == log.origin_ns + round(t * 1e9)
     assert np.allclose(log.tf["chassis"]["t"][:3], [0.0, 0.01, 0.02], atol=1e-9)  # stamps back to sim time
     assert [round(t, 9) for t, _ in log.scene] == [0.0, 1.0, 2.0]
 

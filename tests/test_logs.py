@@ -8,7 +8,6 @@ import sys
 import textwrap
 from pathlib import Path
 
-import jsonschema
 import numpy as np
 import pytest
 
@@ -56,25 +55,51 @@ def test_mcap_states_equal_the_simulation(logged):
     assert b"<mujoco" in log.attachments["model.xml"]
 
 
-def test_mcap_messages_validate_against_their_schemas(logged):
+def test_mcap_messages_decode_with_the_descriptor_in_the_file(logged):
+    """What Foxglove does: each channel's messages decoded by google.protobuf with the
+    schema record's FileDescriptorSet, equal to what was simulated; units in the schema."""
+    from google.protobuf.descriptor_pb2 import FileDescriptorSet
     from mcap.reader import make_reader
 
-    with open(logged[1][".mcap"], "rb") as f:
+    from mip_mj.logs.mcap_reader import protobuf_class
+
+    _rc, files, traj = logged
+    expected = {"/mip/state": np.column_stack([traj.t, traj.state]),
+                "/mip/reference": np.column_stack([traj.t, traj.reference]),
+                "/mip/control": np.column_stack([traj.t, traj.u, traj.u_cmd, traj.signals]),
+                "/mip/disturbance": np.column_stack([traj.t, traj.disturbance])}
+    seen = {}
+    origin = mcap_log.read(files[".mcap"]).origin_ns
+    with open(files[".mcap"], "rb") as f:
         reader = make_reader(f)
-        seen = set()
         for schema, channel, message in reader.iter_messages():
-            if channel.message_encoding != "json":
-                assert (channel.topic, schema.name) in {("/tf", "foxglove.FrameTransform"),
-                                                        ("/mip/scene", "foxglove.SceneUpdate")}
-                assert schema.encoding == "protobuf"
-                continue
-            if channel.topic not in seen or message.sequence % 997 == 0:
-                jsonschema.validate(json.loads(message.data), json.loads(schema.data))
-                seen.add(channel.topic)
-                for name, prop in json.loads(schema.data)["properties"].items():  # units and descriptions
-                    assert prop["description"] and "unit" in prop, (channel.topic, name)
-                    assert prop["unit"] or name.startswith("s_"), (channel.topic, name)
-    assert seen == {"/mip/state", "/mip/control", "/mip/reference", "/mip/disturbance"}
+            assert schema.encoding == channel.message_encoding == "protobuf"
+            cls = protobuf_class(schema.name, schema.data)
+            decoded = cls.FromString(message.data)
+            seen[channel.topic] = seen.get(channel.topic, 0) + 1
+            if channel.topic in expected:
+                k = message.sequence  # the episode's sample index
+                row = [getattr(decoded, fd.name) for fd in cls.DESCRIPTOR.fields]
+                assert np.array_equal(row, expected[channel.topic][k]), (channel.topic, k)
+                assert message.log_time == origin + round(traj.t[k] * 1e9)
+        counts = reader.get_summary().statistics.channel_message_counts
+    assert {t: n for t, n in seen.items() if t in expected} == {t: traj.n for t in expected}
+    assert seen["/tf"] == 3 * len(traj.t[::10]) and seen["/mip/scene"] == 7 and sum(counts.values()) == sum(seen.values())
+    with open(files[".mcap"], "rb") as f:
+        summary = make_reader(f).get_summary()
+    units = mcap_log.read(files[".mcap"]).metadata["units"]
+    for ch in summary.channels.values():
+        schema = summary.schemas[ch.schema_id]
+        if not schema.name.startswith("mip."):
+            continue
+        (fd,) = FileDescriptorSet.FromString(schema.data).file
+        comments = {tuple(loc.path): loc.leading_comments for loc in fd.source_code_info.location}
+        for i, field in enumerate(fd.message_type[0].field):  # unit and description, in the schema and the metadata
+            assert field.type == field.TYPE_DOUBLE and field.number == i + 1
+            assert comments[(4, 0, 2, i)].strip() == units[f"{ch.topic}.{field.json_name}"]
+            assert units[f"{ch.topic}.{field.json_name}"].endswith("]") or field.name.startswith("s_")
+    assert units["/mip/state.phi_dot"] == "pitch rate [rad/s]"
+    assert units["/mip/reference.x"] == "reference position of the axle centre along the heading (eq. 13) [m]"
 
 
 def test_rerun_verifies_the_rrd(logged):

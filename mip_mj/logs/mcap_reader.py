@@ -1,29 +1,32 @@
-"""Reading an episode's MCAP log back: arrays per topic, and the Trajectory it recorded
-(a truncated log left by a killed writer yields every finished chunk)."""
+"""Reading an episode's MCAP log back: arrays per topic, and the Trajectory it recorded,
+whole (:func:`read`, :func:`trajectory`) or one chunk at a time (:func:`iter_pieces`, bounded
+memory). A truncated log left by a killed writer yields every finished chunk."""
 
 
 from __future__ import annotations
 
-import functools
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import mujoco
 import numpy as np
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
 
+from mip_mj.logs.mcap_decode import Decoded, concatenate, decode, protobuf_class
+from mip_mj.logs.mcap_scan import Scan, scan
 from mip_mj.logs.mcap_schema import decode_metadata, number
 from mip_mj.params import NOMINAL, MipParams
 from mip_mj.plant import WHEELS
 from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES, Trajectory
 
+__all__ = ["McapLog", "iter_pieces", "pose_every", "protobuf_class", "read", "trajectory"]
+
 
 @dataclass
 class McapLog:
-    """What an MCAP episode log holds, as arrays (JSON topics) and records."""
+    """What an MCAP episode log holds, as arrays (numeric topics) and records."""
 
     topics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     tf: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # child → t, translation, quat xyzw
@@ -48,108 +51,85 @@ class McapLog:
     def seed(self) -> int:
         return int(number(str(self.metadata.get("run", {}).get("seed", 0))))
 
+    def _take(self, walked: Scan, messages: Decoded) -> None:
+        """Records met so far and the series of ``messages`` (stamps to simulation time)."""
+        self.metadata = {name: decode_metadata(m) for name, m in walked.metadata.items()}
+        self.attachments, self.complete = walked.attachments, walked.complete
+        first = messages.first_json
+        origin = self.metadata.get("log_time", {}).get("origin_ns")
+        self.origin_ns = int(origin) if origin is not None else (first[0] - round(first[1] * 1e9) if first else 0)
+        self.topics = messages.topics
+        self.tf = {child: {"t": (f["stamp_ns"] - self.origin_ns) * 1e-9, "translation": f["translation"],
+                           "quaternion": f["quaternion"]} for child, f in messages.tf.items()}
+        self.scene = [((ns - self.origin_ns) * 1e-9, m) for ns, m in messages.scene]
+
 
 def read(path: str | Path) -> McapLog:
-    """Read a log; a truncated file (killed writer) yields every finished chunk and
-    ``complete=False``."""
-    rows: dict[str, list[dict]] = {}
-    tf: dict[str, list[tuple]] = {}
-    scene: list[tuple[int, Any]] = []
-    log = McapLog()
-
-    origins: list[int] = []
-
-    def take(schema, channel, message) -> None:
-        if channel.message_encoding == "json":
-            row = json.loads(message.data)
-            rows.setdefault(channel.topic, []).append(row)
-            if not origins:
-                origins.append(message.log_time - round(row["t"] * 1e9))
-        elif schema is not None and schema.name == "foxglove.FrameTransform":
-            m = _decode_frame(protobuf_class(schema.name, schema.data).FromString(message.data))
-            tf.setdefault(m[0], []).append(m[1:])
-        elif schema is not None and schema.name == "foxglove.SceneUpdate":
-            scene.append((message.log_time, protobuf_class(schema.name, schema.data).FromString(message.data)))
-
+    """Read a whole log; a truncated file (killed writer) yields every finished chunk and
+    ``complete=False``. A corrupt file raises (``mcap.exceptions.McapError``)."""
+    walked, parts = Scan(), []
     with open(path, "rb") as f:
-        try:
-            reader = make_reader(f)
-            for schema, channel, message in reader.iter_messages(log_time_order=True):
-                take(schema, channel, message)
-            log.metadata = {m.name: decode_metadata(m.metadata) for m in reader.iter_metadata()}
-            log.attachments = {a.name: a.data for a in reader.iter_attachments()}
-        except (McapError, EOFError, ValueError, AssertionError, KeyError):
-            rows.clear()
-            tf.clear()
-            scene.clear()
-            log.complete = False
-            f.seek(0)
-            _read_truncated(f, take, log)
-    log.origin_ns = int(log.metadata.get("log_time", {}).get("origin_ns", origins[0] if origins else 0))
-    for topic, items in rows.items():
-        keys = items[0].keys()
-        log.topics[topic] = {k: np.array([np.nan if r[k] is None else r[k] for r in items]) for k in keys}
-    for child, items in tf.items():  # stamps are origin + t, in integer ns
-        log.tf[child] = {"t": np.array([(i[0] - log.origin_ns) * 1e-9 for i in items]),
-                         "translation": np.array([i[1] for i in items]),
-                         "quaternion": np.array([i[2] for i in items])}
-    log.scene = [((ns - log.origin_ns) * 1e-9, m) for ns, m in scene]
+        for view in scan(f, walked):
+            parts.append(decode(view, walked.schemas, walked.channels))
+    log = McapLog()
+    log._take(walked, concatenate(parts))
     return log
 
 
-def _read_truncated(f: IO[bytes], take, log: McapLog) -> None:
-    from mcap.records import Attachment, Channel, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
+def iter_pieces(path: str | Path, log: McapLog | None = None) -> Iterator[Trajectory]:
+    """The log's Trajectory as consecutive pieces, one per chunk (one simulated second as
+    written here): each piece has ``n`` samples and ``start`` (its episode index), the model,
+    seed, parameters and controller; only one chunk's messages are held at a time.
 
-    schemas, channels = {}, {}
-    try:
-        for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
-            if isinstance(rec, Schema):
-                schemas[rec.id] = rec
-            elif isinstance(rec, Channel):
-                channels[rec.id] = rec
-            elif isinstance(rec, Message):
-                ch = channels[rec.channel_id]
-                take(schemas.get(ch.schema_id), ch, rec)
-            elif isinstance(rec, Metadata):
-                log.metadata[rec.name] = decode_metadata(rec.metadata)
-            elif isinstance(rec, Attachment):
-                log.attachments[rec.name] = rec.data
-    except Exception:  # whatever the cut breaks (EOF, CRC, zstd, struct): keep what was read
-        pass
-
-
-@functools.cache
-def protobuf_class(name: str, descriptor: bytes) -> type:
-    """The protobuf message class ``name`` built from a schema record's FileDescriptorSet
-    (what Foxglove decodes the channel with)."""
-    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-
-    fds = descriptor_pb2.FileDescriptorSet.FromString(descriptor)
-    pool = descriptor_pool.DescriptorPool()
-    for fd in fds.file:
-        pool.Add(fd)
-    return message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
+    ``log``, when given, is filled as the walk goes: its metadata and attachments (all
+    written before the first chunk, so complete when the first piece comes; ``result`` and
+    ``complete`` once the iteration ends), and ``topics``/``tf``/``scene`` of the chunk of
+    the piece just yielded (so ``pose_every(log, first_piece)`` works). Poses are held from
+    the last pose of the previous chunk where a chunk starts between two poses.
+    """
+    log = McapLog() if log is None else log
+    walked = Scan()
+    model, last_pose, start = None, {}, 0
+    with open(path, "rb") as f:
+        for view in scan(f, walked):
+            log._take(walked, decode(view, walked.schemas, walked.channels))
+            if "/mip/state" not in log.topics:
+                continue
+            model = model or _model(log)
+            piece = _assemble(log, model, {c: _hold(last_pose.get(c), tf) for c, tf in log.tf.items()})
+            piece.start, start = start, start + piece.n
+            last_pose = {c: {k: v[-1:] for k, v in tf.items()} for c, tf in log.tf.items() if len(tf["t"])}
+            yield piece
+    log.complete = walked.complete
+    log.metadata = {name: decode_metadata(m) for name, m in walked.metadata.items()}
 
 
-def _decode_frame(m: Any) -> tuple[str, int, tuple, tuple]:
-    """(child frame, stamp [ns], translation, quaternion xyzw) of one decoded FrameTransform."""
-    t = m.timestamp.seconds * 1_000_000_000 + m.timestamp.nanos
-    tr, q = m.translation, m.rotation
-    return m.child_frame_id, t, (tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w)
+def _hold(previous: dict[str, np.ndarray] | None, tf: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return tf if previous is None else {k: np.concatenate([previous[k], tf[k]]) for k in tf}
+
+
+def _model(log: McapLog) -> mujoco.MjModel:
+    if "model.xml" not in log.attachments or "/mip/state" not in log.topics:
+        raise ValueError("not a mip-mj episode log (no model.xml attachment or /mip/state topic)")
+    return mujoco.MjModel.from_xml_string(log.attachments["model.xml"].decode())
 
 
 def trajectory(log: McapLog) -> Trajectory:
-    """Rebuild the episode's Trajectory (with its compiled model) from an MCAP log."""
-    if "model.xml" not in log.attachments or "/mip/state" not in log.topics:
-        raise ValueError("not a mip-mj episode log (no model.xml attachment or /mip/state topic)")
-    model = mujoco.MjModel.from_xml_string(log.attachments["model.xml"].decode())
+    """Rebuild the episode's Trajectory (with its compiled model) from a whole MCAP log."""
+    traj = _assemble(log, _model(log), log.tf)
+    result = log.metadata.get("result", {})
+    traj.status = result.get("status", "ok" if log.complete else "truncated")
+    traj.reason = result.get("reason", "" if log.complete else "log truncated (writer killed)")
+    return traj
+
+
+def _assemble(log: McapLog, model: mujoco.MjModel, tf: dict[str, dict[str, np.ndarray]]) -> Trajectory:
+    """The Trajectory of ``log.topics``, poses sample-and-hold from ``tf``."""
     st, ctl = log.topics["/mip/state"], log.topics.get("/mip/control", {})
     n = min(len(st["t"]), len(ctl.get("t", st["t"])))
     names = tuple(k for k in ctl if k not in ("t", *TORQUE_NAMES, *COMMAND_NAMES))
-    meta = log.metadata
     traj = Trajectory.allocate(n, model.nq, names, model=model, seed=log.seed,
-                               params=MipParams(**log.params) if "params" in meta else NOMINAL,
+                               params=MipParams(**log.params) if "params" in log.metadata else NOMINAL,
                                controller=log.scenario.get("controller", {}).get("name", ""))
     traj.n = n
     traj.t[:] = st["t"][:n]
@@ -160,23 +140,18 @@ def trajectory(log: McapLog) -> Trajectory:
         traj.u_cmd[:] = np.column_stack([ctl[k][:n] for k in COMMAND_NAMES])
         for j, k in enumerate(names):
             traj.signals[:, j] = ctl[k][:n]
-    if "/mip/reference" in log.topics:
-        ref = log.topics["/mip/reference"]
-        traj.reference[:] = np.column_stack([ref[k][:n] for k in STATE_NAMES])
-    if "/mip/disturbance" in log.topics:
-        d = log.topics["/mip/disturbance"]
-        traj.disturbance[:] = np.column_stack([d[k][:n] for k in DISTURBANCE_NAMES])
+    for topic, column, cols in (("/mip/reference", "reference", STATE_NAMES),
+                                ("/mip/disturbance", "disturbance", DISTURBANCE_NAMES)):
+        if topic in log.topics:
+            getattr(traj, column)[:] = np.column_stack([log.topics[topic][k][:n] for k in cols])
     # Poses are logged every few samples: hold each until the next (sample-and-hold).
-    ch = log.tf["chassis"]
+    ch = tf["chassis"]
     hold = np.clip(np.searchsorted(ch["t"], traj.t + 1e-9, side="right") - 1, 0, None)
     traj.qpos[:, 0:3] = ch["translation"][hold]
     traj.qpos[:, 3:7] = ch["quaternion"][hold][:, [3, 0, 1, 2]]
     for w in WHEELS:
-        q = log.tf[w]["quaternion"][hold]
+        q = tf[w]["quaternion"][hold]
         traj.qpos[:, int(model.jnt_qposadr[model.joint(w).id])] = 2 * np.arctan2(q[:, 1], q[:, 3])
-    result = log.metadata.get("result", {})
-    traj.status = result.get("status", "ok" if log.complete else "truncated")
-    traj.reason = result.get("reason", "" if log.complete else "log truncated (writer killed)")
     return traj
 
 

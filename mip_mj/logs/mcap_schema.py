@@ -1,6 +1,6 @@
-"""What an MCAP log says about itself: JSON Schemas with a unit and a description on every
-field, the metadata records as flat string → string maps (what Foxglove's metadata view
-shows), and the log-time origin.
+"""What an MCAP log says about itself: a unit and a description for every field (the
+protobuf schemas' field comments and the ``units`` metadata record), the metadata records
+as flat string → string maps (what Foxglove's metadata view shows), and the log-time origin.
 
 Log times: ``origin + t``, where ``origin`` is the wall-clock time (UTC, ns) at which the
 run opened its log and ``t`` the simulation time. A viewer's timeline then shows when the
@@ -59,17 +59,20 @@ def field_unit(name: str) -> tuple[str, str]:
     return "", "controller signal (its unit is the controller's)"
 
 
-def json_schema(title: str, names: tuple[str, ...], reference: bool = False) -> bytes:
-    """The JSON Schema of one channel: ``t`` and ``names``, each with ``unit`` and ``description``."""
-    props = {}
-    for n in ("t", *names):
-        unit, text = field_unit(n)
-        if reference and n in STATE_NAMES:
-            text = "reference " + text
-        props[n] = {"type": ["number", "null"] if n != "t" else "number",
-                    "description": f"{text} [{unit}]" if unit else text, "unit": unit}
-    return json.dumps({"title": title, "type": "object", "properties": props,
-                       "required": ["t", *names], "additionalProperties": False}).encode()
+def field_doc(name: str, reference: bool = False) -> str:
+    """A logged column's description with its unit, ``"pitch rate [rad/s]"`` (``reference``:
+    a column of /mip/reference, the reference value of that state)."""
+    unit, text = field_unit(name)
+    if reference and name in STATE_NAMES:
+        text = "reference " + text
+    return f"{text} [{unit}]" if unit else text
+
+
+def units_record(channels: dict[str, tuple[tuple[str, ...], bool]]) -> dict[str, str]:
+    """The ``units`` metadata record: ``"/mip/state.phi"`` → ``"body pitch ... [rad]"`` for every
+    field of every numeric channel (topic → (field names, is the reference channel)). Protobuf
+    has no units: this is where Foxglove's metadata panel shows them."""
+    return {f"{topic}.{n}": field_doc(n, reference) for topic, (names, reference) in channels.items() for n in names}
 
 
 def _scalar(v: Any) -> str:

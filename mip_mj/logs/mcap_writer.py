@@ -1,46 +1,63 @@
-"""Writing an episode's MCAP log while it runs (the format: :mod:`mip_mj.logs.mcap`)."""
+"""Writing an episode's MCAP log while it runs (the format: :mod:`mip_mj.logs.mcap`).
+
+Each sink call (one simulated second) becomes one MCAP chunk built with numpy
+(:mod:`mip_mj.logs.mcap_chunk`): the numeric channels as fixed-layout protobuf rows
+(:mod:`mip_mj.logs.mcap_protobuf`), ``/tf`` as ``foxglove.FrameTransform`` rows
+(:mod:`mip_mj.logs.mcap_tf`), one ``/mip/scene`` message encoded by foxglove-sdk. The
+per-message path (foxglove-sdk's ``Channel.log``, ~6 µs a message from Python) cost
+43 ms per simulated second here; this one costs a few ms (README, "Log format").
+"""
 
 
 from __future__ import annotations
 
-import logging
-import math
 import os
 import time
-from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
-import foxglove
 import mujoco
 import numpy as np
-import orjson
-from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
-from foxglove.mcap import MCAPCompression, MCAPWriteOptions
-from foxglove.messages import FrameTransform, Quaternion, Vector3
+import zstandard
+from foxglove.messages import FrameTransform, SceneUpdate
 
-from mip_mj.logs.foxglove_scene import scene_update, timestamp
-from mip_mj.logs.mcap_schema import json_schema, metadata_records
+import mip_mj
+from mip_mj.logs import mcap_tf
+from mip_mj.logs.foxglove_scene import scene_update
+from mip_mj.logs.mcap_chunk import ZSTD_LEVEL, Batch, build
+from mip_mj.logs.mcap_file import McapFile
+from mip_mj.logs.mcap_protobuf import FlatLayout, descriptor_set
+from mip_mj.logs.mcap_schema import field_doc, metadata_records, units_record
 from mip_mj.plant import WHEELS
 from mip_mj.trajectory import DISTURBANCE_NAMES, STATE_NAMES, Trajectory, control_names
 
-#: foxglove-sdk logs one line per message that fails to be written (a full disk: thousands);
-#: the failure is raised by the chunk's flush and reported once, so these lines are dropped.
-logging.getLogger("foxglove.log_sink_set").setLevel(logging.CRITICAL)
+#: numeric channels: topic, protobuf message name, Trajectory columns it holds
+NUMERIC = (("/mip/state", "mip.State", "state"), ("/mip/control", "mip.Control", "control"),
+           ("/mip/reference", "mip.Reference", "reference"), ("/mip/disturbance", "mip.Disturbance", "disturbance"))
 
 
-def _wheel_geometry(model: mujoco.MjModel) -> tuple[dict[str, np.ndarray], dict[str, int]]:
-    offsets = {w: model.body_pos[model.body(w).id].copy() for w in WHEELS}
-    qadr = {w: int(model.jnt_qposadr[model.joint(w).id]) for w in WHEELS}
-    return offsets, qadr
+def _columns(chunk: Trajectory) -> dict[str, np.ndarray]:
+    """Every numeric channel's values (n, k), ``t`` first."""
+    t = chunk.t[:, None]
+    return {"state": np.hstack([t, chunk.state]), "reference": np.hstack([t, chunk.reference]),
+            "control": np.hstack([t, chunk.u, chunk.u_cmd, chunk.signals]),
+            "disturbance": np.hstack([t, chunk.disturbance])}
+
+
+def frames(model: mujoco.MjModel, qpos: np.ndarray) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
+    """The /tf frames of poses ``qpos`` (n, nq): (parent, child, translation (n, 3) m,
+    rotation (n, 4) x, y, z, w) for world→chassis (the free joint) and chassis→each wheel."""
+    out = [("world", "chassis", qpos[:, 0:3], qpos[:, [4, 5, 6, 3]])]  # MuJoCo quaternions are w, x, y, z
+    for name in WHEELS:
+        th = qpos[:, int(model.jnt_qposadr[model.joint(name).id])] / 2
+        zero = np.zeros_like(th)
+        offset = np.broadcast_to(model.body_pos[model.body(name).id], (len(th), 3))
+        out.append(("chassis", name, offset, np.column_stack([zero, np.sin(th), zero, np.cos(th)])))
+    return out
 
 
 class McapSink:
-    """Streams an episode into ``path`` while it runs (see the module docstring).
-
-    Written with foxglove-sdk's MCAP writer (a Rust core: ~10x faster per message than the
-    pure-Python ``mcap`` writer here, and it encodes Foxglove's protobuf schemas itself).
-    """
+    """Streams an episode into ``path`` while it runs, one chunk per call (see the module docstring)."""
 
     def __init__(self, path: Path, meta: dict[str, Any], with_disturbance: bool, pose_every: int = 1,
                  origin_ns: int | None = None) -> None:
@@ -50,63 +67,64 @@ class McapSink:
         self.tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
         if path.exists():
             raise FileExistsError(f"{path} exists; not overwriting")
-        self.writer: foxglove.MCAPWriter | None = None
+        self.stream: BinaryIO | None = None
 
     def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
         """Start the file once the episode's model exists (``simulate(on_model=...)``)."""
-        self.ctx = foxglove.Context()
-        opts = MCAPWriteOptions(chunk_size=1 << 20, compression=MCAPCompression.Zstd,
-                                profile="", compression_threads=0)
-        self.writer = foxglove.open_mcap(str(self.tmp), context=self.ctx, writer_options=opts)
-        self.offsets, self.qadr = _wheel_geometry(model)
-        self.model = model
+        self.stream = open(self.tmp, "xb")
+        self.file = McapFile(self.stream, library=f"mip-mj {mip_mj.__version__}")
+        self.model, self.zstd = model, zstandard.ZstdCompressor(level=ZSTD_LEVEL)
         if self.origin_ns is None:
             self.origin_ns = time.time_ns()
-        cnames = control_names(traj.signal_names)
-        topics = [("/mip/state", "mip.State", STATE_NAMES, "state"),
-                  ("/mip/control", "mip.Control", cnames, "control"),
-                  ("/mip/reference", "mip.Reference", STATE_NAMES, "reference")]
-        if self.with_disturbance:
-            topics.append(("/mip/disturbance", "mip.Disturbance", DISTURBANCE_NAMES, "disturbance"))
-        self.channels = []
-        for topic, title, names, column in topics:
-            schema = foxglove.Schema(name=title, encoding="jsonschema",
-                                     data=json_schema(title, names, reference=column == "reference"))
-            ch = foxglove.Channel(topic, schema=schema, message_encoding="json", context=self.ctx)
-            self.channels.append((ch, names, column))
-        self.tf = FrameTransformChannel("/tf", context=self.ctx)
-        self.scene = SceneUpdateChannel("/mip/scene", context=self.ctx)
-        self._write_metadata(self.meta, first=True)
-        self.writer.attach(log_time=self.origin_ns, create_time=time.time_ns(), name="model.xml",
-                           media_type="application/xml", data=(traj.mjcf or "").encode())
+        names = {"state": STATE_NAMES, "control": control_names(traj.signal_names), "reference": STATE_NAMES,
+                 "disturbance": DISTURBANCE_NAMES}
+        self.numeric: list[tuple[int, FlatLayout, str]] = []  # channel id, layout, column
+        units = {}
+        for topic, message, column in NUMERIC[:4 if self.with_disturbance else 3]:
+            fields = ("t", *names[column])
+            docs = tuple(field_doc(n, column == "reference") for n in fields)
+            sid = self.file.schema(message, "protobuf", descriptor_set(message, fields, docs))
+            self.numeric.append((self.file.channel(topic, "protobuf", sid), FlatLayout(fields), column))
+            units[topic] = (fields, column == "reference")
+        tf, scene = FrameTransform.get_schema(), SceneUpdate.get_schema()
+        self.tf_id = self.file.channel("/tf", "protobuf", self.file.schema(tf.name, tf.encoding, tf.data))
+        self.scene_id = self.file.channel("/mip/scene", "protobuf", self.file.schema(scene.name, scene.encoding,
+                                                                                      scene.data))
+        self.poses = self.scenes = 0  # messages so far on /tf and /mip/scene (their sequence numbers)
+        self._write_metadata({**self.meta, "units": units_record(units)}, first=True)
+        self.file.attachment("model.xml", "application/xml", (traj.mjcf or "").encode(), log_time=self.origin_ns,
+                             create_time=time.time_ns())
+        self.stream.flush()
 
     def __call__(self, chunk: Trajectory) -> None:
-        """Log the samples of ``chunk`` (:meth:`Trajectory.piece`) and flush them to disk."""
-        traj, i0, i1 = chunk, 0, chunk.n
-        t = traj.t[i0:i1].tolist()
-        ns = [self.origin_ns + round(v * 1e9) for v in t]
-        if i1 > i0:  # the robot's shapes, again every flushed second: a seek or a cut log still has them
-            self.scene.log(scene_update(self.model, ns[0]), log_time=ns[0])
-        control = np.column_stack([traj.u[i0:i1], traj.u_cmd[i0:i1], traj.signals[i0:i1]])
-        columns = {"state": traj.state[i0:i1], "reference": traj.reference[i0:i1],
-                   "control": control, "disturbance": traj.disturbance[i0:i1]}
-        for ch, names, column in self.channels:
-            rows = columns[column].tolist()
-            for tk, nk, row in zip(t, ns, rows, strict=True):
-                ch.log(_encode(names, tk, row), log_time=nk)
+        """Log the samples of ``chunk`` (:meth:`Trajectory.piece`) as one chunk and flush it to disk."""
+        if chunk.n == 0:
+            return
+        ns = self.origin_ns + np.rint(chunk.t * 1e9).astype(np.int64)
+        seq = chunk.start + np.arange(chunk.n)
+        # the robot's shapes, again in every chunk: a seek or a cut log still has them
+        scene = np.frombuffer(scene_update(self.model, int(ns[0])).encode(), np.uint8)
+        batches = [Batch(self.scene_id, ns[:1], np.array([self.scenes]), scene[None, :])]
+        self.scenes += 1
+        values = _columns(chunk)
+        batches += [Batch(cid, ns, seq, layout.encode(values[column])) for cid, layout, column in self.numeric]
         first = -(-chunk.start // self.pose_every) * self.pose_every - chunk.start  # poses on the episode's grid
-        for i in range(first, i1, self.pose_every):
-            for frame in frame_transforms(traj.qpos[i], ns[i - i0], self.offsets, self.qadr):
-                self.tf.log(frame, log_time=ns[i - i0])
-        self.writer.flush()  # close the chunk and hand it to the OS: a kill loses nothing before i1
+        at = np.arange(first, chunk.n, self.pose_every)
+        for parent, child, translation, rotation in frames(self.model, chunk.qpos[at]) if len(at) else ():
+            rows, mask = mcap_tf.encode(ns[at], parent, child, translation, rotation)
+            batches.append(Batch(self.tf_id, ns[at], self.poses + np.arange(len(at)), rows, mask))
+            self.poses += len(at)
+        self.file.chunk(build(batches, self.zstd))
+        self.stream.flush()  # hand the chunk to the OS: a kill loses nothing before this chunk's end
 
     def close(self, meta: dict[str, Any] | None = None) -> Path:
         """Finish the file and move it to its final name."""
-        assert self.writer is not None
+        assert self.stream is not None
         try:
             self._write_metadata(meta or {})
-            writer, self.writer = self.writer, None
-            writer.close()
+            self.file.finish()
+            stream, self.stream = self.stream, None
+            stream.close()
             os.link(self.tmp, self.path)
         finally:
             self.tmp.unlink(missing_ok=True)
@@ -119,38 +137,15 @@ class McapSink:
             meta = {**meta, "log_time": {"origin_ns": self.origin_ns, "origin_utc": f"{iso}Z",
                                          "meaning": "log time = origin_ns + simulation time t"}}
         for name, record in metadata_records(meta).items():
-            self.writer.write_metadata(name, record)
+            self.file.metadata(name, record)
 
     def abort(self) -> None:
         """Drop the unfinished file (after an error; closing may fail again on a full disk)."""
-        writer, self.writer = self.writer, None
+        stream, self.stream = self.stream, None
         try:
-            if writer is not None:
-                writer.close()
+            if stream is not None:
+                stream.close()
         except Exception:  # the error being handled is the one to report
             pass
         finally:
             self.tmp.unlink(missing_ok=True)
-
-
-def _encode(names: tuple[str, ...], t: float, row: list[float]) -> bytes:
-    """One JSON message (orjson: shortest round-trip floats, NaN as null)."""
-    d = dict(zip(names, row, strict=True))
-    d["t"] = t
-    return orjson.dumps(d)
-
-
-def frame_transforms(qpos: np.ndarray, ns: int, offsets: dict[str, np.ndarray],
-                     qadr: dict[str, int]) -> Iterator[FrameTransform]:
-    """The three FrameTransforms of one sample at log time ``ns``: world→chassis, chassis→each wheel."""
-    ts = timestamp(ns)
-    w, x, y, z = (float(v) for v in qpos[3:7])
-    yield FrameTransform(timestamp=ts, parent_frame_id="world", child_frame_id="chassis",
-                         translation=Vector3(x=float(qpos[0]), y=float(qpos[1]), z=float(qpos[2])),
-                         rotation=Quaternion(x=x, y=y, z=z, w=w))
-    for name in WHEELS:
-        th = float(qpos[qadr[name]])
-        o = offsets[name]
-        yield FrameTransform(timestamp=ts, parent_frame_id="chassis", child_frame_id=name,
-                             translation=Vector3(x=float(o[0]), y=float(o[1]), z=float(o[2])),
-                             rotation=Quaternion(x=0.0, y=math.sin(th / 2), z=0.0, w=math.cos(th / 2)))
