@@ -1,6 +1,5 @@
 """MCAP and Rerun logs read back and compared with what was simulated; crash recovery."""
 
-import json
 import os
 import signal
 import subprocess
@@ -84,7 +83,8 @@ def test_mcap_messages_decode_with_the_descriptor_in_the_file(logged):
                 assert message.log_time == origin + round(traj.t[k] * 1e9)
         counts = reader.get_summary().statistics.channel_message_counts
     assert {t: n for t, n in seen.items() if t in expected} == {t: traj.n for t in expected}
-    assert seen["/tf"] == 3 * len(traj.t[::10]) and seen["/mip/scene"] == 7 and sum(counts.values()) == sum(seen.values())
+    assert seen["/tf"] == 3 * len(traj.t[::10]) and seen["/mip/scene"] == 7
+    assert sum(counts.values()) == sum(seen.values())
     with open(files[".mcap"], "rb") as f:
         summary = make_reader(f).get_summary()
     units = mcap_log.read(files[".mcap"]).metadata["units"]

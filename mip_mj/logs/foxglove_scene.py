@@ -65,11 +65,18 @@ def body_primitives(model: mujoco.MjModel, body: int) -> tuple[list[CubePrimitiv
     return cubes, cylinders
 
 
-def scene_update(model: mujoco.MjModel, ns: int) -> SceneUpdate:
-    """Every body's entity at log time ``ns``; frame-locked, so it follows ``/tf``."""
+def shapes(model: mujoco.MjModel) -> dict[str, tuple[list[CubePrimitive], list[CylinderPrimitive]]]:
+    """Each drawn body's primitives (frame id → cubes, cylinders)."""
+    return {frame: body_primitives(model, model.body(body).id) for frame, body in BODY_FRAMES}
+
+
+def scene_update(model: mujoco.MjModel, ns: int, drawn: dict | None = None) -> SceneUpdate:
+    """Every body's entity at log time ``ns``; frame-locked, so it follows ``/tf``
+    (``drawn``: :func:`shapes` of ``model``, when already computed)."""
     entities = []
+    drawn = shapes(model) if drawn is None else drawn
     for frame, body in BODY_FRAMES:
-        cubes, cylinders = body_primitives(model, model.body(body).id)
+        cubes, cylinders = drawn[frame]
         if cubes or cylinders:
             entities.append(SceneEntity(timestamp=timestamp(ns), frame_id=frame, id=body, frame_locked=True,
                                         lifetime=Duration(sec=0, nsec=0), cubes=cubes, cylinders=cylinders))

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from google.protobuf import descriptor_pb2
@@ -91,11 +92,11 @@ class FlatLayout:
 
     names: tuple[str, ...]
 
-    @property
+    @cached_property
     def keys(self) -> tuple[bytes, ...]:
         return tuple(field_key(i + 1) for i in range(len(self.names)))
 
-    @property
+    @cached_property
     def dtype(self) -> np.dtype:
         """A packed record: for field i, ``k{i}`` its key bytes and ``v{i}`` the double."""
         parts = []
@@ -103,14 +104,18 @@ class FlatLayout:
             parts += [(f"k{i}", np.uint8, (len(key),)), (f"v{i}", "<f8")]
         return np.dtype(parts)
 
-    @property
+    @cached_property
     def size(self) -> int:
         return self.dtype.itemsize
 
+    @cached_property
+    def _key_arrays(self) -> tuple[np.ndarray, ...]:
+        return tuple(np.frombuffer(k, np.uint8) for k in self.keys)
+
     def fill(self, records: np.ndarray, values: np.ndarray) -> None:
         """Write ``values`` (n, k) into the structured ``records`` (n,) of :attr:`dtype`."""
-        for i, key in enumerate(self.keys):
-            records[f"k{i}"] = np.frombuffer(key, np.uint8)
+        for i, key in enumerate(self._key_arrays):
+            records[f"k{i}"] = key
             records[f"v{i}"] = values[:, i]
 
     def encode(self, values: np.ndarray) -> np.ndarray:
@@ -123,9 +128,8 @@ class FlatLayout:
         """The (n, k) values of messages ``rows`` (n, size) uint8, or None unless every row has
         exactly this layout's keys (another encoder's bytes: decode those one by one)."""
         records = np.ascontiguousarray(rows).view(self.dtype).reshape(len(rows))
-        for i, key in enumerate(self.keys):
-            if not np.array_equal(records[f"k{i}"], np.broadcast_to(np.frombuffer(key, np.uint8),
-                                                                   records[f"k{i}"].shape)):
+        for i, key in enumerate(self._key_arrays):
+            if (records[f"k{i}"] != key).any():
                 return None
         out = np.empty((len(rows), len(self.names)))
         for i in range(len(self.names)):

@@ -23,7 +23,7 @@ from foxglove.messages import FrameTransform, SceneUpdate
 
 import mip_mj
 from mip_mj.logs import mcap_tf
-from mip_mj.logs.foxglove_scene import scene_update
+from mip_mj.logs.foxglove_scene import scene_update, shapes
 from mip_mj.logs.mcap_chunk import ZSTD_LEVEL, Batch, build
 from mip_mj.logs.mcap_file import McapFile
 from mip_mj.logs.mcap_protobuf import FlatLayout, descriptor_set
@@ -74,6 +74,7 @@ class McapSink:
         self.stream = open(self.tmp, "xb")
         self.file = McapFile(self.stream, library=f"mip-mj {mip_mj.__version__}")
         self.model, self.zstd = model, zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+        self.shapes = shapes(model)
         if self.origin_ns is None:
             self.origin_ns = time.time_ns()
         names = {"state": STATE_NAMES, "control": control_names(traj.signal_names), "reference": STATE_NAMES,
@@ -90,10 +91,11 @@ class McapSink:
         self.tf_id = self.file.channel("/tf", "protobuf", self.file.schema(tf.name, tf.encoding, tf.data))
         self.scene_id = self.file.channel("/mip/scene", "protobuf", self.file.schema(scene.name, scene.encoding,
                                                                                       scene.data))
-        self.poses = self.scenes = 0  # messages so far on /tf and /mip/scene (their sequence numbers)
+        self.tf_count = self.scenes = 0  # messages so far on /tf and /mip/scene (their sequence numbers)
         self._write_metadata({**self.meta, "units": units_record(units)}, first=True)
+        # created when the log opened: a given origin_ns gives the same bytes for the same run
         self.file.attachment("model.xml", "application/xml", (traj.mjcf or "").encode(), log_time=self.origin_ns,
-                             create_time=time.time_ns())
+                             create_time=self.origin_ns)
         self.stream.flush()
 
     def __call__(self, chunk: Trajectory) -> None:
@@ -103,18 +105,20 @@ class McapSink:
         ns = self.origin_ns + np.rint(chunk.t * 1e9).astype(np.int64)
         seq = chunk.start + np.arange(chunk.n)
         # the robot's shapes, again in every chunk: a seek or a cut log still has them
-        scene = np.frombuffer(scene_update(self.model, int(ns[0])).encode(), np.uint8)
-        batches = [Batch(self.scene_id, ns[:1], np.array([self.scenes]), scene[None, :])]
+        scene = np.frombuffer(scene_update(self.model, int(ns[0]), self.shapes).encode(), np.uint8)
+        head = [Batch(self.scene_id, ns[:1], np.array([self.scenes]), scene[None, :])]
         self.scenes += 1
         values = _columns(chunk)
-        batches += [Batch(cid, ns, seq, layout.encode(values[column])) for cid, layout, column in self.numeric]
+        rows = [Batch(cid, ns, seq, layout.encode(values[column])) for cid, layout, column in self.numeric]
+        poses = []
         first = -(-chunk.start // self.pose_every) * self.pose_every - chunk.start  # poses on the episode's grid
         at = np.arange(first, chunk.n, self.pose_every)
-        for parent, child, translation, rotation in frames(self.model, chunk.qpos[at]) if len(at) else ():
-            rows, mask = mcap_tf.encode(ns[at], parent, child, translation, rotation)
-            batches.append(Batch(self.tf_id, ns[at], self.poses + np.arange(len(at)), rows, mask))
-            self.poses += len(at)
-        self.file.chunk(build(batches, self.zstd))
+        tf = frames(self.model, chunk.qpos[at]) if len(at) else []
+        for f, (parent, child, translation, rotation) in enumerate(tf):  # sequence: in file order
+            tf_rows, mask = mcap_tf.encode(ns[at], parent, child, translation, rotation)
+            poses.append(Batch(self.tf_id, ns[at], self.tf_count + len(tf) * np.arange(len(at)) + f, tf_rows, mask))
+        self.tf_count += len(tf) * len(at)
+        self.file.chunk(build(head, rows, poses, self.zstd))
         self.stream.flush()  # hand the chunk to the OS: a kill loses nothing before this chunk's end
 
     def close(self, meta: dict[str, Any] | None = None) -> Path:
