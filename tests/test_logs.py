@@ -102,6 +102,23 @@ def test_mcap_messages_decode_with_the_descriptor_in_the_file(logged):
     assert units["/mip/reference.x"] == "reference position of the axle centre along the heading (eq. 13) [m]"
 
 
+def test_rerun_checks_the_mcap_and_turns_tf_into_transforms(logged, tmp_path):
+    mcap_file = str(logged[1][".mcap"])
+    r = subprocess.run([RERUN, "mcap", "check", "--full", mcap_file], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rows = [line.split() for line in r.stdout.splitlines() if line.startswith(("ok", "warn", "error", "fail"))]
+    assert sorted(row[3] for row in rows) == sorted(["/mip/state", "/mip/control", "/mip/reference",
+                                                     "/mip/disturbance", "/tf", "/mip/scene"])
+    assert all(row[0] == "ok" for row in rows), r.stdout
+    out = tmp_path / "converted.rrd"
+    r = subprocess.run([RERUN, "mcap", "convert", mcap_file, "-o", str(out), "--timeline-type", "duration"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    stats = subprocess.run([RERUN, "rrd", "stats", str(out)], capture_output=True, text=True).stdout
+    assert "Transform3D:translation" in stats and "Transform3D:quaternion" in stats  # /tf as 3D transforms
+    assert "mip.State:message" in stats  # decoded from the embedded descriptor
+
+
 def test_rerun_verifies_the_rrd(logged):
     r = subprocess.run([RERUN, "rrd", "verify", str(logged[1][".rrd"])], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

@@ -152,7 +152,8 @@ def test_a_cut_file_yields_its_whole_chunks_and_a_corrupt_chunk_raises(run7, tmp
 def test_a_json_log_from_another_writer_is_still_read(tmp_path):
     """The format before the protobuf channels: JSON messages, Schema and Channel records inside
     the chunks (mcap's writer), FrameTransforms as foxglove-sdk encodes them (zeros left out)."""
-    import orjson
+    import json
+
     from mcap.writer import Writer
 
     schema = FrameTransform.get_schema()
@@ -166,7 +167,7 @@ def test_a_json_log_from_another_writer_is_still_read(tmp_path):
         for k in range(30):
             ns = 1_000_000_000 + k * 1_000_000
             row = dict(zip(STATE_NAMES, [k * 0.5, None, 0.0, 0.0, -k * 0.25, 1.0], strict=True))
-            w.add_message(state, log_time=ns, publish_time=ns, data=orjson.dumps({**row, "t": k * 1e-3}))
+            w.add_message(state, log_time=ns, publish_time=ns, data=json.dumps({**row, "t": k * 1e-3}).encode())
             msg = FrameTransform(timestamp=Timestamp(sec=ns // 10**9, nsec=ns % 10**9), parent_frame_id="world",
                                  child_frame_id="chassis", translation=Vector3(x=k * 0.5, y=0.0, z=0.1),
                                  rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))

@@ -5,7 +5,7 @@ Each sink call (one simulated second) becomes one MCAP chunk built with numpy
 (:mod:`mip_mj.logs.mcap_protobuf`), ``/tf`` as ``foxglove.FrameTransform`` rows
 (:mod:`mip_mj.logs.mcap_tf`), one ``/mip/scene`` message encoded by foxglove-sdk. The
 per-message path (foxglove-sdk's ``Channel.log``, ~6 µs a message from Python) cost
-43 ms per simulated second here; this one costs a few ms (README, "Log format").
+43 ms per simulated second here; this one about 3 ms (README, "Why the chunks are built by hand").
 """
 
 
