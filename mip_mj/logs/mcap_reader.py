@@ -96,16 +96,20 @@ def iter_pieces(path: str | Path, log: McapLog | None = None) -> Iterator[Trajec
             if "/mip/state" not in log.topics:
                 continue
             model = model or _model(log)
-            piece = _assemble(log, model, {c: _hold(last_pose.get(c), tf) for c, tf in log.tf.items()})
+            tf = {c: _hold(last_pose.get(c), log.tf.get(c)) for c in {**last_pose, **log.tf}}
+            piece = _assemble(log, model, tf)
             piece.start, start = start, start + piece.n
-            last_pose = {c: {k: v[-1:] for k, v in tf.items()} for c, tf in log.tf.items() if len(tf["t"])}
+            last_pose = {c: {k: v[-1:] for k, v in f.items()} for c, f in tf.items() if len(f["t"])}
             yield piece
     log.complete = walked.complete
     log.metadata = {name: decode_metadata(m) for name, m in walked.metadata.items()}
 
 
-def _hold(previous: dict[str, np.ndarray] | None, tf: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    return tf if previous is None else {k: np.concatenate([previous[k], tf[k]]) for k in tf}
+def _hold(previous: dict[str, np.ndarray] | None, tf: dict[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+    """One frame's poses of this chunk after the last one before it (either may be missing)."""
+    if previous is None or tf is None:
+        return tf if previous is None else previous
+    return {k: np.concatenate([previous[k], tf[k]]) for k in tf}
 
 
 def _model(log: McapLog) -> mujoco.MjModel:
