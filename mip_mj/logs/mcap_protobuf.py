@@ -88,7 +88,9 @@ def descriptor_fields(full_name: str, data: bytes) -> tuple[str, ...] | None:
 
 @dataclass(frozen=True)
 class FlatLayout:
-    """Byte layout of a flat all-double message with fields 1..k (see the module docstring)."""
+    """Byte layout of a flat all-double message with fields 1..k (see the module docstring):
+    runs of fields whose keys have the same length (1 byte: fields 1–15, 2 bytes: 16–2047,
+    ...), each run a block of (key, 8 bytes) pairs, encoded and decoded as one array."""
 
     names: tuple[str, ...]
 
@@ -97,41 +99,43 @@ class FlatLayout:
         return tuple(field_key(i + 1) for i in range(len(self.names)))
 
     @cached_property
-    def dtype(self) -> np.dtype:
-        """A packed record: for field i, ``k{i}`` its key bytes and ``v{i}`` the double."""
-        parts = []
-        for i, key in enumerate(self.keys):
-            parts += [(f"k{i}", np.uint8, (len(key),)), (f"v{i}", "<f8")]
-        return np.dtype(parts)
+    def runs(self) -> tuple[tuple[int, int, int, np.ndarray], ...]:
+        """(first field index, end, byte offset in the message, keys (fields, key length)) per run."""
+        out, start, offset = [], 0, 0
+        for i in range(1, len(self.keys) + 1):
+            if i == len(self.keys) or len(self.keys[i]) != len(self.keys[start]):
+                keys = np.frombuffer(b"".join(self.keys[start:i]), np.uint8).reshape(i - start, -1)
+                out.append((start, i, offset, keys))
+                offset += (i - start) * (keys.shape[1] + 8)
+                start = i
+        return tuple(out)
 
     @cached_property
     def size(self) -> int:
-        return self.dtype.itemsize
+        """Bytes of one message."""
+        return sum(len(k) + 8 for k in self.keys)
 
-    @cached_property
-    def _key_arrays(self) -> tuple[np.ndarray, ...]:
-        return tuple(np.frombuffer(k, np.uint8) for k in self.keys)
-
-    def fill(self, records: np.ndarray, values: np.ndarray) -> None:
-        """Write ``values`` (n, k) into the structured ``records`` (n,) of :attr:`dtype`."""
-        for i, key in enumerate(self._key_arrays):
-            records[f"k{i}"] = key
-            records[f"v{i}"] = values[:, i]
+    def _blocks(self, rows: np.ndarray):
+        for a, b, offset, keys in self.runs:
+            width = keys.shape[1] + 8
+            yield a, b, keys, rows[:, offset:offset + (b - a) * width].reshape(len(rows), b - a, width)
 
     def encode(self, values: np.ndarray) -> np.ndarray:
         """n messages of ``values`` (n, k) as an (n, size) uint8 array, one message per row."""
-        records = np.empty(len(values), self.dtype)
-        self.fill(records, values)
-        return records.view(np.uint8).reshape(len(values), self.size)
+        n = len(values)
+        rows = np.empty((n, self.size), np.uint8)
+        for a, b, keys, block in self._blocks(rows):
+            block[:, :, :keys.shape[1]] = keys
+            block[:, :, keys.shape[1]:] = np.ascontiguousarray(values[:, a:b], "<f8").view(np.uint8).reshape(
+                n, b - a, 8)
+        return rows
 
     def decode(self, rows: np.ndarray) -> np.ndarray | None:
         """The (n, k) values of messages ``rows`` (n, size) uint8, or None unless every row has
         exactly this layout's keys (another encoder's bytes: decode those one by one)."""
-        records = np.ascontiguousarray(rows).view(self.dtype).reshape(len(rows))
-        for i, key in enumerate(self._key_arrays):
-            if (records[f"k{i}"] != key).any():
-                return None
         out = np.empty((len(rows), len(self.names)))
-        for i in range(len(self.names)):
-            out[:, i] = records[f"v{i}"]
+        for a, b, keys, block in self._blocks(rows):
+            if not (block[:, :, :keys.shape[1]] == keys).all():
+                return None
+            out[:, a:b] = np.ascontiguousarray(block[:, :, keys.shape[1]:]).view("<f8").reshape(len(rows), b - a)
         return out

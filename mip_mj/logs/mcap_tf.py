@@ -42,23 +42,39 @@ def _tail(translation: np.ndarray, rotation: np.ndarray) -> np.ndarray:
                       np.tile([0x2A, QUATERNION.size], (n, 1)).astype(np.uint8), QUATERNION.encode(rotation)])
 
 
-def encode(stamp_ns: np.ndarray, parent: str, child: str, translation: np.ndarray,
-           rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """n FrameTransforms ``parent → child`` at ``stamp_ns`` (n,) int ns, ``translation`` (n, 3) m,
-    ``rotation`` (n, 4) quaternion x, y, z, w: (rows, mask), ``rows[mask]`` their bytes."""
+def _stamps(stamp_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Field 1 (the Timestamp) of each message: padded rows and the mask of the bytes in use."""
     n = len(stamp_ns)
     sec, sec_len = varints(stamp_ns // 1_000_000_000)
     nsec, nsec_len = varints(stamp_ns % 1_000_000_000)
-    ts_len = 2 + sec_len + nsec_len
-    ids = (b"\x12" + varint(len(parent.encode())) + parent.encode()
-           + b"\x1a" + varint(len(child.encode())) + child.encode())
     const = lambda *b: np.broadcast_to(np.array(b, np.uint8), (n, len(b)))  # noqa: E731
-    rows = np.hstack([const(0x0A), ts_len.astype(np.uint8)[:, None], const(0x08), sec, const(0x10), nsec,
-                      const(*ids), _tail(translation, rotation)])
+    rows = np.hstack([const(0x0A), (2 + sec_len + nsec_len).astype(np.uint8)[:, None], const(0x08), sec,
+                      const(0x10), nsec])
     width = np.arange(VARINT_MAX)
     mask = np.hstack([np.ones((n, 3), bool), width < sec_len[:, None], np.ones((n, 1), bool),
-                      width < nsec_len[:, None], np.ones((n, len(ids) + TAIL), bool)])
+                      width < nsec_len[:, None]])
     return rows, mask
+
+
+def encode_frames(stamp_ns: np.ndarray, frames: list[tuple[str, str, np.ndarray, np.ndarray]]
+                  ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For each frame (parent, child, ``translation`` (n, 3) m, ``rotation`` (n, 4) quaternion
+    x, y, z, w), its n FrameTransforms at ``stamp_ns`` (n,) int ns: (rows, mask), ``rows[mask]``
+    the messages back to back."""
+    stamp, stamp_mask = _stamps(stamp_ns)
+    n, out = len(stamp_ns), []
+    for parent, child, translation, rotation in frames:
+        ids = (b"\x12" + varint(len(parent.encode())) + parent.encode()
+               + b"\x1a" + varint(len(child.encode())) + child.encode())
+        fixed = np.hstack([np.broadcast_to(np.frombuffer(ids, np.uint8), (n, len(ids))), _tail(translation, rotation)])
+        out.append((np.hstack([stamp, fixed]), np.hstack([stamp_mask, np.ones(fixed.shape, bool)])))
+    return out
+
+
+def encode(stamp_ns: np.ndarray, parent: str, child: str, translation: np.ndarray,
+           rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """n FrameTransforms ``parent → child`` (see :func:`encode_frames`)."""
+    return encode_frames(stamp_ns, [(parent, child, translation, rotation)])[0]
 
 
 def _read_varint(buf: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

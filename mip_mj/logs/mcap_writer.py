@@ -113,9 +113,8 @@ class McapSink:
         poses = []
         first = -(-chunk.start // self.pose_every) * self.pose_every - chunk.start  # poses on the episode's grid
         at = np.arange(first, chunk.n, self.pose_every)
-        tf = frames(self.model, chunk.qpos[at]) if len(at) else []
-        for f, (parent, child, translation, rotation) in enumerate(tf):  # sequence: in file order
-            tf_rows, mask = mcap_tf.encode(ns[at], parent, child, translation, rotation)
+        tf = mcap_tf.encode_frames(ns[at], frames(self.model, chunk.qpos[at])) if len(at) else []
+        for f, (tf_rows, mask) in enumerate(tf):  # sequence numbers in file order
             poses.append(Batch(self.tf_id, ns[at], self.tf_count + len(tf) * np.arange(len(at)) + f, tf_rows, mask))
         self.tf_count += len(tf) * len(at)
         self.file.chunk(build(head, rows, poses, self.zstd))
