@@ -92,7 +92,7 @@ def build(head: list[Batch], rows: list[Batch], extra: list[Batch], compressor: 
     batches' messages (all at the same times, a subset of the samples' times).
 
     The bytes are laid out by slicing whole blocks (rows between two extra times, then the
-    extra messages of that time), not message by message: ~0.3 ms for a simulated second.
+    extra messages of that time), never message by message in Python.
     """
     times = rows[0].log_time.astype(np.int64)
     n = len(times)
