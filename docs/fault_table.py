@@ -17,7 +17,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import textwrap
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -31,40 +30,7 @@ controller: {name: h2smc}
 disturbances: [{target: wheel_torque, shape: pulse, magnitude: 0.5, start: 0.1, duration: 0.1}]
 sweep: {episodes: 4, keep_worst: 1}
 """
-PLUGIN = textwrap.dedent("""
-    import os, time
-    import numpy as np
-    from mip_mj.controllers.h2 import H2StateFeedback
-
-    def _claim(name):
-        try:
-            os.close(os.open(name, os.O_CREAT | os.O_EXCL))
-            return True
-        except FileExistsError:
-            return False
-
-    class Raises(H2StateFeedback):
-        def __call__(self, t, x, r):
-            if t >= 0.2:
-                raise RuntimeError("boom")
-            return super().__call__(t, x, r)
-
-    class WrongShape(H2StateFeedback):
-        def __call__(self, t, x, r):
-            return np.zeros(3) if t >= 0.2 else super().__call__(t, x, r)
-
-    class Faulty(H2StateFeedback):
-        def reset(self):
-            super().reset()
-            self.fault = "hang" if _claim("hang") else "die" if _claim("die") else None
-
-        def __call__(self, t, x, r):
-            if self.fault == "hang" and t >= 0.1:
-                time.sleep(1e6)
-            if self.fault == "die" and t >= 0.1:
-                os._exit(7)
-            return super().__call__(t, x, r)
-""")
+PLUGIN = (Path(__file__).resolve().parent.parent / "tests" / "faultplug.py").read_text()  # faulty controllers
 
 
 @dataclass
@@ -79,7 +45,8 @@ class Case:
 
 def listing(d: Path) -> str:
     """What the command left in its folder (setup files excluded)."""
-    skip = {"tiny.yaml", "faultplug.py", "garbage.rrd", "cut.mcap", "flipped.mcap", "empty.mcap", "adir",
+    skip = {"tiny.yaml", "faultplug.py", "imported", "hang", "die", "garbage.rrd", "cut.mcap", "flipped.mcap",
+            "empty.mcap", "adir",
             "__pycache__", "good"}
     names = []
     for p in sorted(d.rglob("*")):

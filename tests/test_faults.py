@@ -8,7 +8,6 @@ import resource
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
@@ -32,35 +31,8 @@ disturbances: [{target: wheel_torque, shape: pulse, magnitude: 0.5, start: 0.1, 
 sweep: {episodes: 4, keep_worst: 1}
 """
 
-#: A plug-in module for subprocess tests: H2 feedback; the first episode to claim the token
-#: ``hang`` hangs, the first to claim ``die`` ends its process (tokens are files in $FAULT_DIR).
-PLUGIN = textwrap.dedent("""
-    import os, time
-    from mip_mj.controllers.h2 import H2StateFeedback
-    open(os.path.join(os.environ["FAULT_DIR"], "imported"), "a").close()
-
-    def _claim(name):
-        try:
-            os.close(os.open(os.path.join(os.environ["FAULT_DIR"], name), os.O_CREAT | os.O_EXCL))
-            return True
-        except FileExistsError:
-            return False
-
-    class Plain(H2StateFeedback):
-        pass
-
-    class Faulty(H2StateFeedback):
-        def reset(self):
-            super().reset()
-            self.fault = "hang" if _claim("hang") else "die" if _claim("die") else None
-
-        def __call__(self, t, x, r):
-            if self.fault == "hang" and t >= 0.1:
-                time.sleep(1e6)
-            if self.fault == "die" and t >= 0.1:
-                os._exit(7)
-            return super().__call__(t, x, r)
-""")
+#: The plug-in module of faulty controllers (tests/faultplug.py), copied where a test imports it.
+PLUGIN = (Path(__file__).parent / "faultplug.py").read_text()
 
 
 @pytest.fixture
