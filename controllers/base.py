@@ -7,6 +7,7 @@ in one place.)
 
 from __future__ import annotations
 
+import functools
 import importlib
 import importlib.metadata
 import inspect
@@ -232,9 +233,11 @@ def _declared(cls: type) -> dict[str, tuple[Any, Any]]:
     return out
 
 
+@functools.lru_cache(maxsize=64)
 def parameter_model(cls: type[Controller]) -> type[BaseModel]:
     """The pydantic model of ``cls``'s parameters (unknown names, wrong types, NaN/inf and
-    out-of-range values are refused)."""
+    out-of-range values are refused); built once per class (it costs ~1 ms, a sweep asks
+    for it every episode)."""
     fields = {name: (hint, default) for name, (hint, default) in _declared(cls).items()}
     config = ConfigDict(extra="forbid", allow_inf_nan=False, arbitrary_types_allowed=True)
     return create_model(f"{cls.__name__}Params", __config__=config, **fields)

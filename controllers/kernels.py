@@ -19,7 +19,7 @@ from numba import njit
 STATE_FEEDBACK, UNIT_VECTOR_SMC, SURFACE_SMC, PID_CASCADE = range(4)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def state_feedback(t, x, r, p, z, u, sig):
     """u = −K e = K (r − x) (eq. 45); p = K (2×6) row-major; sig = u."""
     for i in range(2):
@@ -30,7 +30,7 @@ def state_feedback(t, x, r, p, z, u, sig):
         sig[i] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def unit_vector_smc(t, x, r, p, z, u, sig):
     """u = −K e − γ(‖e‖) s/(‖s‖ + δ), s = 2BᵀP e (eqs. 33, 38, 39, 45).
 
@@ -52,7 +52,7 @@ def unit_vector_smc(t, x, r, p, z, u, sig):
     sig[4], sig[5], sig[6] = s1, s2, gamma
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def surface_smc(t, x, r, p, z, u, sig):
     """u = −(SB)⁻¹ (S A e + k s + η s/(‖s‖ + δ)) on [∫e_i, e] (see controllers/surface.py).
 
@@ -79,7 +79,7 @@ def surface_smc(t, x, r, p, z, u, sig):
     sig[0], sig[1], sig[2], sig[3], sig[4], sig[5] = s1, s2, ueq1, ueq2, sw1, sw2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pid_cascade(t, x, r, p, z, u, sig):
     """Cascade PID (controllers/pid.py); p = [k_px, k_dx, k_ix, k_pφ, k_dφ, k_pψ, k_dψ,
     max_tilt, dt]; z = [∫e_x]; sig = (φ_ref, ∫e_x, T̄, T1 − T2)."""
@@ -97,7 +97,7 @@ def pid_cascade(t, x, r, p, z, u, sig):
     sig[0], sig[1], sig[2], sig[3] = phi_ref, z[0], t_mean, t_diff
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def control(law, t, x, r, p, z, u, sig):
     """Run control law number ``law`` (:data:`STATE_FEEDBACK` ...)."""
     if law == STATE_FEEDBACK:

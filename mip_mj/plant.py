@@ -10,7 +10,9 @@ velocity, φ̇ its component along the axle.
 
 from __future__ import annotations
 
+import functools
 import math
+import os
 from pathlib import Path
 
 import mujoco
@@ -30,9 +32,18 @@ WHEELS = ("right_wheel", "left_wheel")
 X, XDOT, PSI, PSIDOT, PHI, PHIDOT = range(6)
 
 
+@functools.lru_cache(maxsize=8)
+def _parsed(path: str, mtime_ns: int, size: int) -> mujoco.MjSpec:
+    """The XML at ``path`` parsed once per version of the file (its mtime and size)."""
+    return mujoco.MjSpec.from_file(path)
+
+
 def model_spec(params: MipParams = NOMINAL, path: str | Path = MODEL_PATH) -> mujoco.MjSpec:
     """The robot's MjSpec with every Table 1 quantity (and I_y, g) set from ``params``."""
-    spec = mujoco.MjSpec.from_file(str(path))
+    # A copy of the parsed file: a sweep compiles one per episode, and parsing the XML costs
+    # more than the copy; it compiles and writes (to_xml) exactly as a fresh parse.
+    st = os.stat(path)
+    spec = _parsed(str(path), st.st_mtime_ns, st.st_size).copy()
     p = params
     spec.option.gravity = [0.0, 0.0, -p.g]
 
@@ -62,7 +73,7 @@ def model_spec(params: MipParams = NOMINAL, path: str | Path = MODEL_PATH) -> mu
     box.size = [box.size[0], box.size[1], 0.9 * p.h]
 
     key = spec.key("upright")
-    qpos = list(key.qpos)
+    qpos = [key.qpos[i] for i in range(len(key.qpos))]  # list(key.qpos) takes ~90 µs, indexing ~2
     qpos[2] = p.R
     key.qpos = qpos
     return spec

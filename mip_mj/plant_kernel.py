@@ -11,7 +11,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def read_state(qpos, qvel, out):
     """Write the paper state of the free-jointed chassis (qpos[0:7], qvel[0:6]) into ``out``."""
     px, py, qw, qx, qy, qz = qpos[0], qpos[1], qpos[3], qpos[4], qpos[5], qpos[6]

@@ -12,14 +12,36 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from mip_mj.episode import simulate
+from mip_mj.controllers import Controller
+from mip_mj.episode import make_controller, simulate
 from mip_mj.outcome import ERROR_MARGIN, evaluate
-from mip_mj.params import TABLE1
+from mip_mj.params import TABLE1, MipParams
 from mip_mj.scenario import Scenario, Sweep
 from mip_mj.sweep.designs import Factors, episode_scenario
 
 #: (episode index, episode seed, design factors or None).
 Task = tuple[int, int, Factors]
+
+
+#: Controllers designed in this process, by what their design depends on (see :func:`designed`).
+_DESIGNED: dict[tuple[str, float, MipParams], Controller] = {}
+
+
+def designed(ep: Scenario) -> Controller:
+    """The scenario's controller (:func:`mip_mj.episode.make_controller`), designed once per
+    process for all the episodes of a sweep: its design depends only on the controller spec,
+    the control period and the nominal (design) parameters, never on an episode's draw. Only
+    a built-in compiled law is kept: its whole episode state is what ``reset()`` clears
+    (``simulate`` resets it before each episode); any other is designed afresh each time."""
+    key = (ep.controller.model_dump_json(), ep.sim.control_period, ep.design_params())
+    ctrl = _DESIGNED.get(key)
+    if ctrl is None:
+        ctrl = make_controller(ep)
+        if type(ctrl).__module__.startswith("mip_mj.controllers.") and ctrl.kernel() is not None:
+            if len(_DESIGNED) >= 8:  # one sweep needs one; bound what a long-lived worker keeps
+                _DESIGNED.clear()
+            _DESIGNED[key] = ctrl
+    return ctrl
 
 
 def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[str, Any]:
@@ -30,7 +52,7 @@ def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[s
     ep, params = episode_scenario(sc, sweep, seed, factors)
     row.update({k: getattr(params, k) for k in TABLE1})
     try:
-        traj = simulate(ep, params, seed=seed)
+        traj = simulate(ep, params, seed=seed, controller=designed(ep))
         out = evaluate(ep, traj)
         row.update(success=out.success, status=traj.status, reason="; ".join(out.failures), margin=out.margin)
         row.update(out.metrics)
