@@ -86,7 +86,10 @@ def effort(t: np.ndarray, u: np.ndarray) -> float:
     """∫ Σ u_i² dt, rectangle rule on the held torques (N²·m²·s)."""
     if len(t) < 2:
         return 0.0
-    return float(np.sum((u[:-1] ** 2).sum(axis=1) * np.diff(t)))
+    sq = u[:-1] ** 2
+    # Two torques: the same sum as .sum(axis=1), which is slow on a 2-wide axis (~0.2 ms).
+    rows = sq[:, 0] + sq[:, 1] if sq.shape[1] == 2 else sq.sum(axis=1)
+    return float(np.sum(rows * np.diff(t)))
 
 
 def response_metrics(t: np.ndarray, x: np.ndarray, phi: np.ndarray, u: np.ndarray,
@@ -95,7 +98,10 @@ def response_metrics(t: np.ndarray, x: np.ndarray, phi: np.ndarray, u: np.ndarra
     ``t0``, pendulum angle ``phi`` (rad) and applied torques ``u`` (N·m). ``x_from``: the
     reference before a position step at ``t0`` (None: no step, a return to ``x_target``).
     Measured on ``t >= t0`` except :data:`WHOLE_EPISODE`."""
-    after = t >= t0
+    mask = t >= t0
+    i0 = int(np.argmax(mask)) if mask.any() else len(t)
+    # Sample times ascend, so the window is a slice: views instead of copies (of 2-D rows, slow).
+    after: slice | np.ndarray = slice(i0, None) if mask[i0:].all() else mask
     m: dict[str, float | None] = {}
     if x_from is not None and x_target != x_from:
         x0, step = x_from, x_target - x_from
@@ -104,7 +110,8 @@ def response_metrics(t: np.ndarray, x: np.ndarray, phi: np.ndarray, u: np.ndarra
         m["position_rise_time"] = rise_time(t, x, x0, x_target, t0)
         m["position_overshoot_pct"] = overshoot(x[after], x0, x_target)
     else:
-        peak = float(np.max(np.abs(x[after] - x_target))) if after.any() else 0.0
+        x_after = x[after]
+        peak = float(np.max(np.abs(x_after - x_target))) if x_after.size else 0.0
         m["position_settling_time"] = settling_time(t, x, x_target, max(BAND * peak, POSITION_FLOOR), t0)
         m["position_rise_time"] = None
         m["position_overshoot_pct"] = None
@@ -122,7 +129,7 @@ def response_metrics(t: np.ndarray, x: np.ndarray, phi: np.ndarray, u: np.ndarra
     m["phi_max_deg"] = float(np.degrees(window.max()))
     m["max_abs_phi_deg"] = float(np.degrees(np.abs(phi).max()))  # whole episode
     m["final_position_error"] = float(abs(x[-1] - x_target))
-    t_w, u_w = (t[after], u[after]) if after.any() else (t[-1:], u[-1:])
+    t_w, u_w = (t[after], u[after]) if phi_after.size else (t[-1:], u[-1:])
     m["effort"] = effort(t_w, u_w)
     m["peak_torque"] = float(np.abs(u_w).max())
     m["chattering"] = total_variation_rate(t_w, u_w)

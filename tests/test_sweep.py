@@ -185,3 +185,36 @@ def test_a_fall_that_chattered_counts_as_a_fall_not_a_limit_cycle():
             {**base, "index": 2, "success": True, "status": "ok", "margin": 0.9, "chattering": 0.5, "reason": ""}]
     s = sweep.summarize(rows, Sweep(), 3)
     assert (s["falls"], s["limit_cycles"], s["success_rate"]) == (1, 1, 1 / 3)
+
+
+class Counting(controllers.lookup("h2")):
+    """A plug-in controller (not a built-in): must be designed afresh for every episode."""
+
+
+@pytest.mark.parametrize("name", ["ibsmc", "pid", "h2smc"])
+def test_a_controller_designed_once_per_worker_runs_each_episode_as_a_fresh_design(name):
+    """The sweep designs a built-in controller once per process and resets it before each
+    episode: an episode run after another (integrators dirtied) gives the row of a fresh design."""
+    from mip_mj.sweep import task
+
+    sc = load(SCENARIO, [f"controller.name={name}", "controller.params={}", "sim.duration=5.5"])
+    seeds = sweep.episode_seeds(sc.seed, 2)
+    task._DESIGNED.clear()
+    first = sweep.run_episode(sc, 0, seeds[0], None)
+    reused = sweep.run_episode(sc, 1, seeds[1], None)
+    ep, _ = sweep.episode_scenario(sc, Sweep(), seeds[1], None)
+    assert task.designed(ep) is task.designed(ep)  # the same object served both episodes
+    task._DESIGNED.clear()
+    fresh = sweep.run_episode(sc, 1, seeds[1], None)
+    for row in (first, reused, fresh):
+        row.pop("wall_s")
+    assert reused == fresh and reused != first
+
+
+def test_a_plugin_controller_is_designed_for_every_episode():
+    from mip_mj.sweep import task
+
+    with registered({"test_counting": Counting}):
+        sc = load(SCENARIO, ["controller.name=test_counting", "controller.params={}"])
+        ep, _ = sweep.episode_scenario(sc, Sweep(), 1, None)
+        assert task.designed(ep) is not task.designed(ep)

@@ -52,7 +52,9 @@ def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[s
     ep, params = episode_scenario(sc, sweep, seed, factors)
     row.update({k: getattr(params, k) for k in TABLE1})
     try:
-        traj = simulate(ep, params, seed=seed, controller=designed(ep))
+        # No log sink: the whole episode in one chunk (one compiled call; workers ignore Ctrl-C).
+        traj = simulate(ep, params, seed=seed, controller=designed(ep),
+                        chunk_seconds=ep.sim.duration + ep.sim.control_period)
         out = evaluate(ep, traj)
         row.update(success=out.success, status=traj.status, reason="; ".join(out.failures), margin=out.margin)
         row.update(out.metrics)
