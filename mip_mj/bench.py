@@ -1,10 +1,12 @@
-"""``python -m mip_mj.bench [--json]``: what the hot path costs, on this machine, in one run.
+"""``python -m mip_mj.bench [--json] [--quick] [--sweep-1000]``: what the hot path costs, on this machine, in one run.
 
 All figures come from the same compiled Table 1 model: a bare ``mj_step`` loop (and the
 same physics along a closed-loop episode, replayed open loop); the closed loop of each
 controller with logging off, on the compiled loop and on the Python loop; whole
 ``mip_mj.run``s of the disturbance scenario with MCAP + Rerun on (start-up excluded by
-subtracting a 5 s run from a 60 s run); sweep episodes and their per-episode overhead; the
+subtracting a 5 s run from a 60 s run); a sweep worker's episodes per simulated step, with
+the parts of an episode (:mod:`mip_mj.bench_sweep`; ``--sweep-1000``: also a whole
+1,000-episode sweep on two workers); the
 whole-process wall time of ``python -m mip_mj.run disturbance`` with a warm and with an
 empty numba cache; the linear model's 10 s episode. Each ratio is to a bare loop timed
 alternately with it (:mod:`mip_mj.bench_timing`), so both met the same load.
@@ -19,8 +21,6 @@ import platform
 import shutil
 import sys
 import tempfile
-import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -28,16 +28,16 @@ import mujoco
 import numpy as np
 
 from mip_mj import compiled_loop, controllers
+from mip_mj.bench_sweep import sweep_1000, sweep_costs, sweep_lines
 from mip_mj.bench_timing import BareStep, best_of, command_wall_s, cpu_name, first_run_s, paired
 from mip_mj.episode import make_controller, simulate
 from mip_mj.exit_codes import Exit, command
 from mip_mj.linear import simulate_linear, state_space
 from mip_mj.logged_episode import run_logged
-from mip_mj.plant import MODEL_PATH, StateMap, compile_model, model_spec
+from mip_mj.plant import MODEL_PATH, StateMap, compile_model
 from mip_mj.scenario import load
-from mip_mj.sweep import episode_seeds, run_episode
 
-DISTURBANCE, NOMINAL, ROBUSTNESS = "disturbance", "nominal", "robustness"  # shipped scenarios
+DISTURBANCE, NOMINAL = "disturbance", "nominal"  # shipped scenarios
 
 
 def figure(seconds: float, bare_us: float, steps: int) -> dict[str, float]:
@@ -95,34 +95,6 @@ def whole_run(long: float, short: float, logs: bool, bare: BareStep) -> dict[str
     return {"seconds": t_long - t_short, **figure(t_long - t_short, min(b1, b2), round((long - short) / 0.001))}
 
 
-def _noop(x: int) -> int:
-    return x
-
-
-def sweep_costs(n: int, bare: BareStep) -> dict[str, float]:
-    sc = load(ROBUSTNESS)
-    seeds = episode_seeds(sc.seed, n)
-    rows: list = []
-    total, bare_us = paired(lambda: rows.extend(run_episode(sc, i, seeds[i], None) for i in range(n)), bare, 1)
-    per_episode = total / n
-    compile_s = best_of(lambda: model_spec().compile(), repeat=5)
-    design_s = best_of(lambda: make_controller(sc), repeat=5)
-    t = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=2) as pool:
-        list(pool.map(_noop, range(2)))
-    worker_start_s = time.perf_counter() - t
-    write_s = best_of(lambda: [json.dumps(r) for r in rows], repeat=3) / n
-    overhead = compile_s + design_s + write_s
-    sim_only = per_episode - overhead
-    return {
-        "episodes_per_s": 1.0 / per_episode, "episode_s": per_episode, "simulated_s": sc.sim.duration,
-        "model_compile_s": compile_s, "controller_design_s": design_s,
-        "result_writing_s": write_s, "worker_start_s": worker_start_s,
-        "overhead_fraction": (overhead + worker_start_s / max(n, 1)) / sim_only,
-        **figure(per_episode, bare_us, round(sc.sim.duration / sc.sim.timestep)),
-    }
-
-
 def linear_episode_s() -> float:
     A, B = state_space()
     ctrl = controllers.make("h2smc", A, B, 0.001)
@@ -130,7 +102,7 @@ def linear_episode_s() -> float:
     return best_of(lambda: simulate_linear(A, B, ctrl, x0, 10.0, 0.001))
 
 
-def measure(quick: bool = False) -> dict[str, Any]:
+def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str, Any]:
     bare = BareStep(5000 if quick else 20000)
     dur = 5.0 if quick else 20.0
     loop_us = min(bare.loop_us() for _ in range(3))
@@ -146,7 +118,9 @@ def measure(quick: bool = False) -> dict[str, Any]:
     long, short = (10.0, 5.0) if quick else (60.0, 5.0)  # the disturbance starts at 4.5 s
     res["run_without_logs"] = whole_run(long, short, False, bare)
     res["run_with_logs"] = whole_run(long, short, True, bare)
-    res["sweep"] = sweep_costs(2 if quick else 8, bare)
+    res["sweep"] = sweep_costs(2 if quick else 16, bare)
+    if sweep_1000_episodes:
+        res["sweep"]["sweep_1000"] = sweep_1000()
     res["command_wall_s"] = command_wall_s([DISTURBANCE], repeat=2 if quick else 3)
     res["command_first_run_s"] = first_run_s([DISTURBANCE])
     res["linear_10s_episode_s"] = linear_episode_s()
@@ -170,14 +144,8 @@ def table(r: dict[str, Any]) -> str:
              ("sweep episode (robustness.yaml), one worker", r["sweep"])]
     lines += [f"{label:58s} {v['us_per_step']:9.2f} {1e6 / v['us_per_step']:10.0f} {v['ratio_to_bare']:7.2f}"
               f"  ({v['bare_us']:.2f})" for label, v in rows]
-    s = r["sweep"]
-    lines += [f"sweep: {s['episodes_per_s']:.2f} episodes/s on one core ({s['episode_s']:.3f} s for "
-              f"{s['simulated_s']:.0f} s simulated); per-episode overhead {100 * s['overhead_fraction']:.1f} % "
-              f"(compile {1e3 * s['model_compile_s']:.1f} ms, "
-              f"controller design {1e3 * s['controller_design_s']:.1f} ms, "
-              f"result {1e3 * s['result_writing_s']:.2f} ms, "
-              f"worker start {1e3 * s['worker_start_s']:.0f} ms per pool)",
-              f"python -m mip_mj.run disturbance, whole process: {r['command_wall_s']:.2f} s (warm numba cache), "
+    lines += sweep_lines(r["sweep"])
+    lines += [f"python -m mip_mj.run disturbance, whole process: {r['command_wall_s']:.2f} s (warm numba cache), "
               f"{r['command_first_run_s']:.2f} s (empty cache: the first run after install)",
               f"linear model, H2-SMC, 10 s at 1 kHz: {r['linear_10s_episode_s']:.3f} s"]
     return "\n".join(lines)
@@ -188,8 +156,10 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.bench") ->
     p = argparse.ArgumentParser(prog=prog, description=__doc__)
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--quick", action="store_true", help="shorter runs (a smoke test, noisier figures)")
+    p.add_argument("--sweep-1000", action="store_true",
+                   help="also time a whole 1,000-episode robustness sweep on two workers (~1–2 min)")
     args = p.parse_args(argv)
-    r = measure(args.quick)
+    r = measure(args.quick, args.sweep_1000)
     print(json.dumps(r, indent=2) if args.json else table(r))
     return Exit.OK
 

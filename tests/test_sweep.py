@@ -199,12 +199,12 @@ def test_a_controller_designed_once_per_worker_runs_each_episode_as_a_fresh_desi
 
     sc = load(SCENARIO, [f"controller.name={name}", "controller.params={}", "sim.duration=5.5"])
     seeds = sweep.episode_seeds(sc.seed, 2)
-    task._DESIGNED.clear()
+    task.forget_designs()
     first = sweep.run_episode(sc, 0, seeds[0], None)
     reused = sweep.run_episode(sc, 1, seeds[1], None)
     ep, _ = sweep.episode_scenario(sc, Sweep(), seeds[1], None)
     assert task.designed(ep) is task.designed(ep)  # the same object served both episodes
-    task._DESIGNED.clear()
+    task.forget_designs()
     fresh = sweep.run_episode(sc, 1, seeds[1], None)
     for row in (first, reused, fresh):
         row.pop("wall_s")

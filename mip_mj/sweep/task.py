@@ -44,6 +44,11 @@ def designed(ep: Scenario) -> Controller:
     return ctrl
 
 
+def forget_designs() -> None:
+    """Drop the controllers :func:`designed` keeps (as a freshly started worker has none)."""
+    _DESIGNED.clear()
+
+
 def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[str, Any]:
     """One sweep episode → its results row. Never raises: an exception is a failure row."""
     t0 = time.perf_counter()

@@ -1,0 +1,148 @@
+"""The sweep figures of ``python -m mip_mj.bench``: what one sweep worker pays per simulated
+step of ``robustness.yaml`` (issue 14's figure), the parts of that cost, and, opt-in, the wall
+time of a whole 1,000-episode sweep on two workers.
+
+The per-step figure is the wall time of a worker's whole round of episodes
+(:func:`mip_mj.sweep.run_episode`: the draw, the controller design, which a worker makes once
+for all its episodes, the model compile, the set-up, the loop, the metrics and the row) divided
+by the physics steps simulated, against a bare ``mj_step`` loop timed alternately with it.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+from mip_mj import compiled_loop
+from mip_mj.bench_timing import BareStep, best_of, paired
+from mip_mj.episode import Episode, make_controller
+from mip_mj.outcome import evaluate
+from mip_mj.plant import model_spec
+from mip_mj.scenario import Scenario, Sweep, load
+from mip_mj.sweep import episode_scenario, episode_seeds, run_episode, task
+
+ROBUSTNESS = "robustness"
+
+#: The parts of one sweep episode, in the order they run (:func:`episode_parts`).
+PARTS = ("draw", "model_compile", "episode_setup", "disturbance_table", "loop", "result", "metrics")
+
+
+def _noop(x: int) -> int:
+    return x
+
+
+def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 3) -> dict[str, float]:
+    """Fastest wall time (s) of each part of a sweep episode over ``seeds`` × ``repeat``:
+    the parameter draw, the model compile (``model_spec(...).compile()``, timed on its own),
+    the episode's set-up (``Episode``: that compile again, MjData, trajectory, disturbances,
+    noise, initial state), the compiled loop's disturbance table (``compiled_loop.plan``), the
+    loop itself, the valid trajectory (``Episode.result``) and the outcome (``evaluate``:
+    metrics and verdict); ``bare_us``: the fastest bare µs/step, timed between the episodes."""
+    best = dict.fromkeys((*PARTS, "bare_us"), float("inf"))
+    ctrl = make_controller(episode_scenario(sc, sc.sweep or Sweep(), seeds[0], None)[0])
+    for _ in range(repeat):
+        for seed in seeds:
+            best["bare_us"] = min(best["bare_us"], bare.loop_us())
+            laps: list[float] = [time.perf_counter()]
+
+            def lap(laps: list[float] = laps) -> None:
+                laps.append(time.perf_counter())
+
+            ep_sc, params = episode_scenario(sc, sc.sweep or Sweep(), seed, None)
+            lap()
+            model_spec(params).compile()
+            lap()
+            ep = Episode(ep_sc, params, seed)
+            lap()
+            ctrl.reset()
+            ep.record_signals(ctrl.signal_names)
+            pl = compiled_loop.plan(ep, ctrl)
+            if pl is None:
+                raise RuntimeError("the sweep episode does not run on the compiled loop")
+            lap()
+            compiled_loop.stepper(ep, pl)(ep.n_ctrl + 1)
+            lap()
+            traj = ep.result()
+            lap()
+            evaluate(ep_sc, traj)
+            lap()
+            for name, (a, b) in zip(PARTS, itertools.pairwise(laps), strict=True):
+                best[name] = min(best[name], b - a)
+    return best
+
+
+def worker_round(sc: Scenario, seeds: list[int]) -> Callable[[], list[dict[str, Any]]]:
+    """One worker's round of episodes, as a sweep worker runs them: it starts with no
+    controller designed, so the round pays one design."""
+
+    def run() -> list[dict[str, Any]]:
+        task.forget_designs()
+        return [run_episode(sc, i, s, None) for i, s in enumerate(seeds)]
+
+    return run
+
+
+def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
+    """Issue 14's figure: one worker's round of ``n`` robustness.yaml episodes, per simulated
+    step and against bare, with its parts (s per episode; ``controller_design_s`` is per round)."""
+    sc = load(ROBUSTNESS)
+    seeds = episode_seeds(sc.seed, n)
+    run_episode(sc, 0, seeds[0], None)  # imports, numba cache
+    round_ = worker_round(sc, seeds)
+    total, bare_us = paired(round_, bare, repeat=3)
+    rows = round_()
+    steps = round(sc.sim.duration / sc.sim.timestep)
+    per_episode = total / n
+    design_s = best_of(lambda: make_controller(sc), repeat=5)
+    parts = episode_parts(sc, seeds[: min(n, 4)], bare)
+    parts["row"] = best_of(lambda: [json.dumps(r) for r in rows], repeat=3) / n  # what a worker sends back
+    t = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        list(pool.map(_noop, range(2)))
+    worker_start_s = time.perf_counter() - t
+    us = per_episode / steps * 1e6
+    return {"episodes_per_s": 1.0 / per_episode, "episode_s": per_episode, "episodes": n,
+            "simulated_s": sc.sim.duration, "controller_design_s": design_s, "worker_start_s": worker_start_s,
+            "parts_s": parts, "us_per_step": us, "bare_us": bare_us, "ratio_to_bare": us / bare_us,
+            "loop_ratio_to_bare": parts["loop"] / steps * 1e6 / parts["bare_us"]}
+
+
+def sweep_1000(workers: int = 2, n: int = 1000) -> dict[str, float]:
+    """Whole-process wall time of ``python -m mip_mj.sweep robustness -n 1000 --workers 2``
+    (CSV, summary, figures and worst-episode logs included), s."""
+    with tempfile.TemporaryDirectory(prefix="mip-bench-sweep-") as folder:
+        cmd = [sys.executable, "-m", "mip_mj.sweep", ROBUSTNESS, "-n", str(n), "--workers", str(workers),
+               "--out", f"{folder}/out"]
+        t = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t
+    if proc.returncode not in (0, 1):  # 1: the thresholds failed, the sweep still ran
+        raise RuntimeError(f"sweep exited {proc.returncode}: {proc.stderr[-500:]}")
+    return {"episodes": n, "workers": workers, "wall_s": wall, "episodes_per_s": n / wall}
+
+
+def sweep_lines(s: dict[str, Any]) -> list[str]:
+    """The sweep's lines of the bench table: rate, per-episode parts, worker start."""
+    p = s["parts_s"]
+    ms = {k: 1e3 * v for k, v in p.items() if k != "bare_us"}
+    lines = [f"sweep: {s['episodes_per_s']:.2f} episodes/s on one worker ({s['episode_s']:.4f} s for "
+             f"{s['simulated_s']:.0f} s simulated, {s['episodes']} episodes; loop alone "
+             f"{s['loop_ratio_to_bare']:.3f}× bare {p['bare_us']:.2f} µs alongside)",
+             f"  per episode, ms: draw {ms['draw']:.2f}, set-up {ms['episode_setup']:.2f} (of which model "
+             f"compile {ms['model_compile']:.2f}), disturbance table {ms['disturbance_table']:.2f}, "
+             f"loop {ms['loop']:.1f}, result {ms['result']:.2f}, metrics {ms['metrics']:.2f}, "
+             f"row {ms['row']:.3f}",
+             f"  per worker: controller design {1e3 * s['controller_design_s']:.1f} ms (once), "
+             f"start {1e3 * s['worker_start_s']:.0f} ms per pool of 2"]
+    if "sweep_1000" in s:
+        k = s["sweep_1000"]
+        lines.append(f"  python -m mip_mj.sweep robustness -n {k['episodes']} --workers {k['workers']}: "
+                     f"{k['wall_s']:.1f} s ({k['episodes_per_s']:.1f} episodes/s, the whole command)")
+    return lines
