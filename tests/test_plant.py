@@ -6,7 +6,8 @@ import pytest
 
 from mip_mj.fidelity import PULSE, growth_rate, pulse_response
 from mip_mj.linear import coefficients
-from mip_mj.plant import StateMap, compile_model
+from mip_mj.params import NOMINAL
+from mip_mj.plant import StateMap, compile_model, model_spec
 
 
 def test_compiled_model_matches_parameters(params):
@@ -28,6 +29,28 @@ def test_compiled_model_matches_parameters(params):
     # the keyframe stands the robot on the floor: axle at R, wheels touching
     assert d.xpos[ch][2] == pytest.approx(params.R)
     assert m.opt.gravity[2] == -params.g
+
+
+def _model_bytes(m):
+    buf = np.zeros(mujoco.mj_sizeModel(m), dtype=np.uint8)
+    mujoco.mj_saveModel(m, None, buf)
+    return buf.tobytes()
+
+
+@pytest.mark.parametrize("seed", [0, 7])
+def test_a_spec_without_its_texture_generator_compiles_to_the_same_model(seed):
+    """With keep_xml=False model_spec gives the floor's generated texture as its pixels: the
+    compiled model is the same, byte for byte; only writing the spec back out is refused."""
+    params = NOMINAL.randomized(seed)
+    spec = model_spec(params)
+    assert spec.to_xml() == model_spec(params).to_xml()
+    want = _model_bytes(spec.compile())
+    lean = model_spec(params, keep_xml=False)
+    assert lean.textures[0].builtin == mujoco.mjtBuiltin.mjBUILTIN_NONE  # the pixels, not the generator
+    assert _model_bytes(lean.compile()) == want
+    assert _model_bytes(model_spec(NOMINAL).compile()) != want  # the bytes do tell parameter sets apart
+    with pytest.raises(mujoco.FatalError, match="buffer textures"):
+        lean.to_xml()
 
 
 def test_robot_rests_on_its_wheels():
