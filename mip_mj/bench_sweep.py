@@ -16,12 +16,11 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from mip_mj import compiled_loop
-from mip_mj.bench_timing import BareStep, best_of, paired
+from mip_mj.bench_timing import BareStep, best_of
 from mip_mj.episode import Episode, make_controller
 from mip_mj.outcome import evaluate
 from mip_mj.plant import model_spec
@@ -78,15 +77,23 @@ def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 
     return best
 
 
-def worker_round(sc: Scenario, seeds: list[int]) -> Callable[[], list[dict[str, Any]]]:
-    """One worker's round of episodes, as a sweep worker runs them: it starts with no
-    controller designed, so the round pays one design."""
-
-    def run() -> list[dict[str, Any]]:
+def worker_rounds(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 3
+                  ) -> tuple[list[float], float, list[dict[str, Any]]]:
+    """``repeat`` rounds of the episodes ``seeds``, each as a fresh sweep worker runs them (no
+    controller designed yet: the round pays one design, in its first episode), with a bare
+    loop timed before every episode: (each episode's fastest wall time, s; the fastest bare
+    µs/step; the last round's rows). Per episode, not per round, so that a burst of load on
+    this shared machine spoils one episode's sample and not a whole round's."""
+    best, bare_us, rows = [float("inf")] * len(seeds), float("inf"), []
+    for _ in range(repeat):
         task.forget_designs()
-        return [run_episode(sc, i, s, None) for i, s in enumerate(seeds)]
-
-    return run
+        rows = []
+        for i, seed in enumerate(seeds):
+            bare_us = min(bare_us, bare.loop_us())
+            t = time.perf_counter()
+            rows.append(run_episode(sc, i, seed, None))
+            best[i] = min(best[i], time.perf_counter() - t)
+    return best, min(bare_us, bare.loop_us()), rows
 
 
 def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
@@ -95,11 +102,9 @@ def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
     sc = load(ROBUSTNESS)
     seeds = episode_seeds(sc.seed, n)
     run_episode(sc, 0, seeds[0], None)  # imports, numba cache
-    round_ = worker_round(sc, seeds)
-    total, bare_us = paired(round_, bare, repeat=3)
-    rows = round_()
+    episode_s, bare_us, rows = worker_rounds(sc, seeds, bare)
     steps = round(sc.sim.duration / sc.sim.timestep)
-    per_episode = total / n
+    per_episode = sum(episode_s) / n
     design_s = best_of(lambda: make_controller(sc), repeat=5)
     parts = episode_parts(sc, seeds[: min(n, 4)], bare)
     parts["row"] = best_of(lambda: [json.dumps(r) for r in rows], repeat=3) / n  # what a worker sends back
@@ -108,10 +113,11 @@ def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
         list(pool.map(_noop, range(2)))
     worker_start_s = time.perf_counter() - t
     us = per_episode / steps * 1e6
+    bare_us = min(bare_us, parts["bare_us"])  # the fastest bare of the run, for both ratios
     return {"episodes_per_s": 1.0 / per_episode, "episode_s": per_episode, "episodes": n,
             "simulated_s": sc.sim.duration, "controller_design_s": design_s, "worker_start_s": worker_start_s,
             "parts_s": parts, "us_per_step": us, "bare_us": bare_us, "ratio_to_bare": us / bare_us,
-            "loop_ratio_to_bare": parts["loop"] / steps * 1e6 / parts["bare_us"]}
+            "loop_ratio_to_bare": parts["loop"] / steps * 1e6 / bare_us}
 
 
 def sweep_1000(workers: int = 2, n: int = 1000) -> dict[str, float]:
@@ -134,7 +140,7 @@ def sweep_lines(s: dict[str, Any]) -> list[str]:
     ms = {k: 1e3 * v for k, v in p.items() if k != "bare_us"}
     lines = [f"sweep: {s['episodes_per_s']:.2f} episodes/s on one worker ({s['episode_s']:.4f} s for "
              f"{s['simulated_s']:.0f} s simulated, {s['episodes']} episodes; loop alone "
-             f"{s['loop_ratio_to_bare']:.3f}× bare {p['bare_us']:.2f} µs alongside)",
+             f"{s['loop_ratio_to_bare']:.3f}× bare)",
              f"  per episode, ms: draw {ms['draw']:.2f}, set-up {ms['episode_setup']:.2f} (of which model "
              f"compile {ms['model_compile']:.2f}), disturbance table {ms['disturbance_table']:.2f}, "
              f"loop {ms['loop']:.1f}, result {ms['result']:.2f}, metrics {ms['metrics']:.2f}, "
