@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+from mip_mj import numba_cache  # noqa: F401  (before any @njit: where the cache lives)
+
 #: Law numbers understood by :func:`control`.
 STATE_FEEDBACK, UNIT_VECTOR_SMC, SURFACE_SMC, PID_CASCADE = range(4)
 

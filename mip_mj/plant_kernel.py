@@ -10,6 +10,8 @@ import math
 
 from numba import njit
 
+from mip_mj import numba_cache  # noqa: F401  (before any @njit: where the cache lives)
+
 
 @njit(cache=True, inline="always")
 def read_state(qpos, qvel, out):

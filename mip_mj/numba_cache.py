@@ -1,0 +1,46 @@
+"""Where numba caches the compiled loop: a folder named after a hash of every source the
+compiled code is built from.
+
+numba keys a cached function on its own file only: ``run_chunk`` (``compiled_loop.py``)
+inlines the control laws (``controllers/kernels.py``) and the state read
+(``plant_kernel.py``), so a change there — an upgrade, an edit — would otherwise keep
+running the old machine code. Imported by those modules before their first ``@njit``.
+The folder is under ``$NUMBA_CACHE_DIR`` when set, else ``~/.cache/mip_mj`` (or
+``$XDG_CACHE_HOME/mip_mj``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+from pathlib import Path
+
+import numba
+
+#: The modules whose source the cached machine code is compiled from.
+SOURCES = ("mip_mj.compiled_loop", "mip_mj.plant_kernel", "mip_mj.native", "mip_mj.controllers.kernels")
+
+
+def _origin(module: str) -> Path:
+    package, _, name = module.rpartition(".")
+    spec = importlib.util.find_spec(package)  # the package's folder, without importing the module
+    assert spec is not None and spec.submodule_search_locations is not None
+    return Path(next(iter(spec.submodule_search_locations))) / f"{name}.py"
+
+
+def source_hash(texts: list[bytes]) -> str:
+    """The first 16 hex digits of the SHA-256 of the sources (and numba's version)."""
+    h = hashlib.sha256(numba.__version__.encode())
+    for text in texts:
+        h.update(len(text).to_bytes(8, "little") + text)
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    root = os.environ.get("NUMBA_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache",
+                                                      "mip_mj")
+    return Path(root) / f"numba-{source_hash([_origin(m).read_bytes() for m in SOURCES])}"
+
+
+numba.config.CACHE_DIR = str(cache_dir())

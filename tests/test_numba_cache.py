@@ -1,0 +1,16 @@
+"""The compiled loop's cache folder follows every source its machine code is built from."""
+
+import numba
+
+from mip_mj import numba_cache
+
+
+def test_the_cache_folder_is_keyed_on_every_inlined_source():
+    texts = [numba_cache._origin(m).read_bytes() for m in numba_cache.SOURCES]
+    assert all(b"def " in t for t in texts)  # the real files, kernels included
+    key = numba_cache.source_hash(texts)
+    assert numba.config.CACHE_DIR.endswith(f"numba-{key}")
+    for i in range(len(texts)):  # an edit in any of them (a kernel inlined into run_chunk too) is a new folder
+        edited = [t + b"#" if j == i else t for j, t in enumerate(texts)]
+        assert numba_cache.source_hash(edited) != key
+    assert numba_cache.source_hash([texts[0] + texts[1], b""]) != numba_cache.source_hash(texts[:2])
