@@ -43,12 +43,13 @@ RUNNING, LAST_SAMPLE, FALLEN, BAD_TORQUE, UNSTABLE = range(5)  # run_chunk's out
 
 
 @njit(cache=True)
-def run_chunk(k0, k1, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise, events, cur, delayed,
+def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise, events, cur, delayed,
               limit_fall_half):
     """Control steps k0 … k1 − 1; returns (k, outcome). ``ptrs`` = (model, data) addresses;
     ``mj`` = MjData views (qpos, qvel, ctrl, qfrc_applied, xfrc_applied row of the chassis,
-    time, wheel dof indices); ``log`` = the trajectory arrays; ``events`` = (physics step,
-    values, next index) of the disturbance table; ``cur`` the last applied disturbance;
+    time, wheel dof indices); ``log`` = the trajectory arrays: t, state and u indexed by the
+    sample k, the others (and ``noise``) by the window row k − ``w0``; ``events`` = (physics
+    step, values, next index) of the disturbance table; ``cur`` the last applied disturbance;
     ``delayed`` the ring of saturated commands ((d, 2), d = control delay)."""
     qpos, qvel, ctrl, qfrc, xfrc, clock, dofs = mj
     t, state, measured, reference, u_cmd, u, dist, signals, qpos_log = log
@@ -56,22 +57,23 @@ def run_chunk(k0, k1, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise,
     limit, fall, half = limit_fall_half
     n_delay = delayed.shape[0]
     for k in range(k0, k1):
+        r = k - w0
         x = state[k]
         read_state(qpos, qvel, x)
-        qpos_log[k, :] = qpos
+        qpos_log[r, :] = qpos
         if not abs(x[4]) <= fall:  # also catches NaN
             return k, FALLEN
         meas = x
         if noise.shape[0]:
-            meas = measured[k]
+            meas = measured[r]
             for j in range(6):
-                meas[j] = x[j] + noise[k, j]
-        kernels.control(law, t[k], meas, reference[k], cparams, cstate, u_cmd[k], signals[k])
+                meas[j] = x[j] + noise[r, j]
+        kernels.control(law, t[k], meas, reference[r], cparams, cstate, u_cmd[r], signals[r])
         if k == n_ctrl:  # the last sample: recorded, nothing more to simulate
             if k:
                 u[k, 0], u[k, 1] = u[k - 1, 0], u[k - 1, 1]
             return k, LAST_SAMPLE
-        T1, T2 = u_cmd[k, 0], u_cmd[k, 1]
+        T1, T2 = u_cmd[r, 0], u_cmd[r, 1]
         if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):
             return k, BAD_TORQUE
         T1, T2 = min(max(T1, -limit), limit), min(max(T2, -limit), limit)  # saturation
@@ -85,7 +87,7 @@ def run_chunk(k0, k1, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise,
         i0 = k * ratio
         begin = i0
         if not (ev_next[0] < ev_step.shape[0] and ev_step[ev_next[0]] == i0):
-            dist[k, :] = cur  # nothing switches at the start of this period
+            dist[r, :] = cur  # nothing switches at the start of this period
         while ev_next[0] < ev_step.shape[0] and ev_step[ev_next[0]] < i0 + ratio:
             e = ev_step[ev_next[0]]
             for _ in range(e - begin):
@@ -96,7 +98,7 @@ def run_chunk(k0, k1, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise,
             qfrc[dofs[0]], qfrc[dofs[1]] = v[0], v[1]
             xfrc[3], xfrc[4], xfrc[5], xfrc[0], xfrc[1], xfrc[2] = v[2], v[3], v[4], v[5], v[6], v[7]
             if e == i0:
-                dist[k, :] = v
+                dist[r, :] = v
             begin = e
             ev_next[0] += 1
         for _ in range(i0 + ratio - begin):
@@ -108,11 +110,11 @@ def run_chunk(k0, k1, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise,
 
 @dataclass
 class Plan:
-    """What the compiled loop needs beyond the Episode: the kernel and the disturbance table."""
+    """What the compiled loop needs beyond the Episode: the kernel, and a scratch MjData the
+    disturbance table is computed on."""
 
     kernel: Kernel
-    ev_step: np.ndarray  # (E,) int64 physics step of each disturbance switch, ascending
-    ev_val: np.ndarray  # (E, 8) values applied from it, DISTURBANCE_NAMES
+    scratch: mujoco.MjData
 
 
 def tabulable(ep: Episode) -> bool:
@@ -121,13 +123,13 @@ def tabulable(ep: Episode) -> bool:
                for d in ep.dist.items)
 
 
-def disturbance_table(ep: Episode) -> tuple[np.ndarray, np.ndarray]:
-    """Every ``Disturbances.apply`` the Python loop would make, in its order (the same noise
-    draws from the same generator), applied to a scratch MjData: (steps, values)."""
+def disturbance_table(ep: Episode, k0: int, k1: int, scratch: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """Every ``Disturbances.apply`` the Python loop would make in control periods k0 … k1 − 1,
+    in its order (the same noise draws from the same generator), applied to ``scratch``:
+    (physics steps, values). Built chunk by chunk, in order: an hour of noise stays small."""
     dist, ratio = ep.dist, ep.ratio
-    scratch = mujoco.MjData(ep.model)
     steps, values = [], []
-    for k in np.flatnonzero(ep.apply_at) if dist else ():
+    for k in k0 + np.flatnonzero(ep.apply_at[k0:k1]) if dist else ():
         i0 = int(k) * ratio
         for e in (i0, *dist.edges(i0, i0 + ratio).tolist()):
             steps.append(e)
@@ -142,13 +144,14 @@ def plan(ep: Episode, ctrl: Controller) -> Plan | None:
     kern = ctrl.kernel()
     if kern is None or not tabulable(ep) or not native.available():
         return None
-    return Plan(kern, *disturbance_table(ep))
+    return Plan(kern, mujoco.MjData(ep.model))
 
 
 def stepper(ep: Episode, pl: Plan) -> Callable[[int], bool]:
     """``advance(k_stop)``: run ``ep`` through :func:`run_chunk` up to sample ``k_stop`` (or its
     end); False once it has ended, as the Python loop would have ended it. The caller
-    (:func:`mip_mj.episode.simulate`) calls its sink between chunks."""
+    (:func:`mip_mj.episode.simulate`) calls its sink, and rolls a streamed episode's window,
+    between chunks; a chunk never passes the window's end."""
     m, d, traj = ep.model, ep.data, ep.traj
     body = ep.dist.body if ep.dist else int(m.body("chassis").id)
     dofs = np.array(ep.dist.dof if ep.dist else (0, 0), dtype=np.int64)
@@ -156,25 +159,29 @@ def stepper(ep: Episode, pl: Plan) -> Callable[[int], bool]:
     log = (traj.t, traj.state, traj.measured, traj.reference, traj.u_cmd, traj.u, traj.disturbance,
            traj.signals, traj.qpos)
     noise = ep.noise if ep.noise is not None else np.zeros((0, 6))
-    events = (pl.ev_step, pl.ev_val, np.zeros(1, dtype=np.int64))
     delay = int(getattr(ep.sim, "control_delay", 0) or 0)
     consts = (float(ep.limit), float(ep.fall), 0.5 * ep.sim.control_period)
     cur, delayed, ptrs = np.zeros(8), np.zeros((delay, 2)), (m._address, d._address)
     kern = pl.kernel
 
     def advance(k_stop: int) -> bool:
-        end, outcome = run_chunk(ep.k, min(k_stop, ep.n_ctrl + 1), ep.n_ctrl, ptrs, ep.ratio, kern.law,
-                                 kern.params, kern.state, mj, log, noise, events, cur, delayed, consts)
+        k0, k1 = ep.k, min(k_stop, ep.n_ctrl + 1)
+        if k1 - ep.w0 > ep.rows:
+            raise IndexError(f"samples {k0}…{k1 - 1} pass the window {ep.w0}…{ep.w0 + ep.rows - 1}")
+        events = (*disturbance_table(ep, k0, k1, pl.scratch), np.zeros(1, dtype=np.int64))
+        end, outcome = run_chunk(k0, k1, ep.w0, ep.n_ctrl, ptrs, ep.ratio, kern.law, kern.params, kern.state,
+                                 mj, log, noise, events, cur, delayed, consts)
         ep.k = int(end)
         traj.n = ep.k if outcome == RUNNING else ep.k + 1
         if outcome == RUNNING:
             return True
+        r = ep.k - ep.w0
         if outcome == LAST_SAMPLE:
             ep.end(traj.status, traj.reason)
         elif outcome == FALLEN:
             ep.observe()  # reads the same state again and ends with the Python loop's reason
         elif outcome == BAD_TORQUE:
-            ep.act(traj.u_cmd[ep.k].copy(), traj.signals[ep.k].copy())  # ends with its reason
+            ep.act(traj.u_cmd[r].copy(), traj.signals[r].copy())  # ends with its reason
         else:
             ep.end("diverged", f"MuJoCo instability (bad qacc/qpos/qvel) after t = {float(traj.t[ep.k]):.3f} s")
         return False

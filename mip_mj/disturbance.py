@@ -48,8 +48,8 @@ class Disturbances:
     def __bool__(self) -> bool:
         return bool(self.items)
 
-    def blocks(self, n_ctrl: int, ratio: int) -> list[bool]:
-        """For each control period k (physics steps k·ratio … (k+1)·ratio − 1): whether the
+    def blocks(self, n_ctrl: int, ratio: int) -> np.ndarray:
+        """(n_ctrl,) bool: for each control period k (physics steps k·ratio … (k+1)·ratio − 1), whether the
         applied disturbance must be (re)computed in it: a window opens or closes there, or
         an active disturbance varies in time (noise; body-frame torques and forces, whose
         world direction turns with the body)."""
@@ -62,7 +62,7 @@ class Disturbances:
             if varies:
                 touch[on:off] = True
         touch[0] = True
-        return touch[: n_ctrl * ratio].reshape(n_ctrl, ratio).any(axis=1).tolist()
+        return touch[: n_ctrl * ratio].reshape(n_ctrl, ratio).any(axis=1)
 
     def edges(self, i0: int, i1: int) -> np.ndarray:
         """Switching step indices strictly inside (i0, i1)."""

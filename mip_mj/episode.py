@@ -25,7 +25,7 @@ from mip_mj.linear import state_space
 from mip_mj.params import MipParams
 from mip_mj.plant import MODEL_PATH, StateMap, model_spec
 from mip_mj.scenario import Scenario
-from mip_mj.trajectory import STATE_NAMES, Trajectory
+from mip_mj.trajectory import STATE_NAMES, WINDOW_FIELDS, Trajectory
 
 
 @dataclass(frozen=True)
@@ -89,11 +89,12 @@ class Episode:
     """
 
     def __init__(self, scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
-                 keep_mjcf: bool = False) -> None:
+                 keep_mjcf: bool = False, window: int | None = None) -> None:
         seed = scenario.seed if seed is None else seed
         params = episode_params(scenario, seed) if params is None else params
         seeds = Seeds.from_seed(seed)
-        sim = self.sim = scenario.sim
+        self.scenario, sim = scenario, scenario.sim
+        self.sim = sim
         spec = model_spec(params, scenario.model_path() or MODEL_PATH)
         spec.option.timestep = sim.timestep
         for actuator in spec.actuators:  # the model's motors saturate where the loop does
@@ -110,24 +111,56 @@ class Episode:
         self.pending = np.zeros((self.delay, 2))  # commands k − d … k − 1, slot k mod d
         self.fall = scenario.success.fall_angle
         self.signal_names: tuple[str, ...] = ()
-        self.traj = Trajectory.allocate(n_ctrl + 1, model.nq, (), seed=seed, params=params,
+        #: Rows of the window (the per-sample arrays but t, state, u): all samples unless streamed.
+        self.rows = n_ctrl + 1 if window is None else max(1, min(int(window), n_ctrl + 1))
+        self.traj = Trajectory.allocate(n_ctrl + 1, model.nq, (), window=self.rows, seed=seed, params=params,
                                         controller=scenario.controller.name, model=model,
                                         mjcf=spec.to_xml() if keep_mjcf else None)
         self.traj.t[:] = np.arange(n_ctrl + 1) * sim.control_period
-        reference_table(scenario, self.traj.t, self.traj.reference)
-        self.apply_at = self.dist.blocks(n_ctrl, self.ratio) if self.dist else [False] * n_ctrl
-        noise_std = np.array([scenario.sensor_noise.std.get(k, 0.0) for k in STATE_NAMES])
-        self.noise = (noise_std * np.random.default_rng(seeds.sensor).standard_normal((n_ctrl + 1, 6))
-                      if noise_std.any() else None)
+        self.apply_at = self.dist.blocks(n_ctrl, self.ratio) if self.dist else np.zeros(n_ctrl, dtype=bool)
+        self.noise_std = np.array([scenario.sensor_noise.std.get(k, 0.0) for k in STATE_NAMES])
+        # One generator drawn window by window: numpy gives the same values as one whole-episode draw.
+        self.noise_rng = np.random.default_rng(seeds.sensor) if self.noise_std.any() else None
+        self.noise = np.zeros((self.rows, 6)) if self.noise_rng is not None else None
+        self.w0 = 0  # the episode sample of the window's row 0
+        self._fill_window()
         self.k = 0
         self.ended = False
         initial = np.array([getattr(scenario.initial, k) for k in STATE_NAMES])
         self.smap.write(self.data, initial)
 
+    @property
+    def streamed(self) -> bool:
+        return self.rows < self.n_ctrl + 1
+
+    def _fill_window(self) -> None:
+        """The reference and the sensor noise of the window's samples w0 … w0 + rows − 1."""
+        w0, m = self.w0, min(self.rows, self.n_ctrl + 1 - self.w0)
+        reference_table(self.scenario, self.traj.t[w0:w0 + m], self.traj.reference[:m])
+        if self.noise_rng is not None:
+            self.noise[:m] = self.noise_std * self.noise_rng.standard_normal((m, 6))
+
+    def roll(self) -> None:
+        """Start the window at sample k (every earlier sample handed on): zero it, then fill in
+        the reference and the noise of its samples."""
+        traj = self.traj
+        for name in WINDOW_FIELDS:
+            getattr(traj, name)[:] = 0.0
+        self.w0 = traj.window_offset = self.k
+        self._fill_window()
+
+    def chunk(self, i0: int, i1: int) -> Trajectory:
+        """Samples ``i0 … i1 − 1`` (all in the window) as a :meth:`Trajectory.piece` of views;
+        ``measured`` is the state where there is no noise (the controller saw the true state)."""
+        traj = self.traj
+        if self.noise is None:
+            traj.measured[i0 - self.w0:i1 - self.w0] = traj.state[i0:i1]
+        return traj.piece(i0, i1)
+
     def record_signals(self, names: tuple[str, ...]) -> None:
         """Make room for a controller's internals (before the first step)."""
         self.signal_names = self.traj.signal_names = tuple(names)
-        self.traj.signals = np.zeros((self.n_ctrl + 1, len(names)))
+        self.traj.signals = np.zeros((self.rows, len(names)))
 
     def end(self, status: str, reason: str) -> None:
         self.traj.status, self.traj.reason, self.ended = status, reason, True
@@ -138,8 +171,9 @@ class Episode:
         if self.ended:
             return None
         k, traj = self.k, self.traj
+        r = k - self.w0  # the sample's row in the window
         x = self.smap.read(self.data, traj.state[k])
-        traj.qpos[k] = self.data.qpos
+        traj.qpos[r] = self.data.qpos
         traj.n = k + 1
         phi = x[4]
         if not abs(phi) <= self.fall:  # also catches NaN
@@ -151,8 +185,8 @@ class Episode:
             return None
         if self.noise is None:
             return x
-        meas = traj.measured[k]
-        np.add(x, self.noise[k], out=meas)
+        meas = traj.measured[r]
+        np.add(x, self.noise[r], out=meas)
         return meas
 
     def act(self, cmd: np.ndarray, signals: np.ndarray | None = None) -> bool:
@@ -160,9 +194,10 @@ class Episode:
         ``sim.control_delay`` of d, apply the command of sample k − d, zero for k < d);
         False once ended."""
         k, traj = self.k, self.traj
-        traj.u_cmd[k] = cmd
+        r = k - self.w0
+        traj.u_cmd[r] = cmd
         if signals is not None:
-            traj.signals[k] = signals
+            traj.signals[r] = signals
         if k == self.n_ctrl:  # the last sample: recorded, nothing more to simulate
             traj.u[k] = traj.u[k - 1] if k else 0.0
             self.end(traj.status, traj.reason)
@@ -186,7 +221,7 @@ class Episode:
         i0 = k * ratio
         step = mujoco.mj_step
         if self.apply_at[k]:  # a disturbance switches, or varies, inside this control period
-            traj.disturbance[k] = dist.apply(data, i0)
+            traj.disturbance[r] = dist.apply(data, i0)
             begin = i0
             for e in dist.edges(i0, i0 + ratio):
                 step(model, data, int(e - begin))
@@ -195,7 +230,7 @@ class Episode:
             step(model, data, i0 + ratio - begin)
         else:
             if dist:
-                traj.disturbance[k] = dist.value
+                traj.disturbance[r] = dist.value
             step(model, data, ratio)
         if data.time < t + 0.5 * self.sim.control_period:  # MuJoCo resets the data when it diverges
             self.end("diverged", f"MuJoCo instability (bad qacc/qpos/qvel) after t = {t:.3f} s")
@@ -204,8 +239,11 @@ class Episode:
         return True
 
     def result(self) -> Trajectory:
-        """The valid part of the trajectory (``measured`` = the state where there is no noise)."""
+        """The valid part of the trajectory (``measured`` = the state where there is no noise);
+        of a streamed episode, only its :meth:`Trajectory.kept` fields."""
         traj = self.traj
+        if self.streamed:
+            return traj.kept()
         if self.noise is None:
             traj.measured[: traj.n] = traj.state[: traj.n]  # the controller saw the true state
         return traj.truncated()
@@ -214,49 +252,60 @@ class Episode:
 def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
              sink: ChunkSink | None = None, chunk_seconds: float = 1.0,
              on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None,
-             controller: controllers.Controller | None = None, keep_on_interrupt: bool = False) -> Trajectory:
+             controller: controllers.Controller | None = None, keep_on_interrupt: bool = False,
+             stream: bool = False) -> Trajectory:
     """Run one episode. ``params`` defaults to :func:`episode_params`; ``seed`` to the
     scenario's; ``controller`` to :func:`make_controller` (pass one already built to build it
     only once). Falls and divergence end the episode early with ``status``/``reason``.
 
     ``on_model(model, traj)`` is called once the model is compiled (a logger opens its file);
     ``sink`` receives each ``chunk_seconds`` of finished samples while the episode runs.
-    Built-in controllers run on the compiled loop (:mod:`mip_mj.compiled_loop`, the same
-    samples bit for bit) unless ``MIP_MJ_PYTHON_LOOP=1`` or a disturbance needs the state.
+    With ``stream``, memory stays bounded: the per-sample arrays but t, state and u are held
+    for one chunk only, and the result holds only those three (:meth:`Trajectory.kept`: what
+    the verdict and the summary need); the chunks the sink receives are the same samples.
+    Asked for, not implied by a sink: a caller that watches the chunks may still want the
+    whole trajectory back. Built-in controllers run on the compiled loop
+    (:mod:`mip_mj.compiled_loop`, the same samples bit for bit) unless ``MIP_MJ_PYTHON_LOOP=1``
+    or a disturbance needs the state.
 
-A controller that raises or returns a bad value ends it with status ``error``; with
+    A controller that raises or returns a bad value ends it with status ``error``; with
     ``keep_on_interrupt``, Ctrl-C (KeyboardInterrupt) ends it with status ``interrupted``."""
-    ep = Episode(scenario, params, seed, keep_mjcf=on_model is not None)
+    every = max(1, round(chunk_seconds / scenario.sim.control_period))
+    ep = Episode(scenario, params, seed, keep_mjcf=on_model is not None, window=every if stream else None)
     ctrl = make_controller(scenario) if controller is None else controller
     ctrl.reset()
     ep.record_signals(ctrl.signal_names)
     traj = ep.traj
     if on_model is not None:
         on_model(ep.model, traj)
-    every = max(1, round(chunk_seconds / scenario.sim.control_period))
     compiled = compiled_loop.plan(ep, ctrl)  # a built-in controller and tabulated disturbances
     advance = python_stepper(ep, ctrl) if compiled is None else compiled_loop.stepper(ep, compiled)
     written = 0
+
+    def hand_on(i1: int) -> None:
+        nonlocal written
+        i0, written = written, i1  # before the call: an interrupt after it must not log i0:i1 twice
+        if sink is not None:
+            sink(ep.chunk(i0, i1))
+
     try:
         while True:
-            k = ep.k
-            if k - written >= every:  # a chunk of `every` samples is final
-                i0, written = written, k  # before the call: an interrupt after it must not log i0:k twice
-                if sink is not None:
-                    sink(traj.piece(i0, k))
+            if ep.k - written >= every:  # a chunk of `every` samples is final
+                hand_on(ep.k)
+                if ep.streamed:
+                    ep.roll()
             if not advance(written + every):
                 break
-        if sink is not None and traj.n > written:
-            i0, written = written, traj.n
-            sink(traj.piece(i0, traj.n))
+        if traj.n > written:
+            hand_on(traj.n)
     except KeyboardInterrupt:  # Ctrl-C / SIGTERM: keep what ran when the caller asks to
         if not keep_on_interrupt:
             raise
         if traj.n == 0:  # before the first sample: record the initial state (nothing was simulated)
             ep.observe()
         ep.end("interrupted", f"interrupted at t = {traj.t[max(traj.n - 1, 0)]:.3f} s")
-        if sink is not None and traj.n > written:
-            sink(traj.piece(written, traj.n))
+        if traj.n > written:
+            hand_on(traj.n)
     return ep.result()
 
 
@@ -274,7 +323,7 @@ def python_stepper(ep: Episode, ctrl: controllers.Controller) -> Callable[[int],
             if meas is None:
                 return False
             try:
-                if not act(ctrl(float(t[k]), meas, ref[k]), signals):
+                if not act(ctrl(float(t[k]), meas, ref[k - ep.w0]), signals):
                     return False
             except Exception as e:
                 ep.end("error", f"{type(e).__name__} at t = {t[k]:.3f} s: {' '.join(str(e).split())}")

@@ -1,6 +1,7 @@
-"""One episode with its log files: the MCAP streamed while it runs, then the Rerun
-recording, the optional .npz trajectory and the .json summary, each written under a
-temporary name and renamed when complete, never over an existing file."""
+"""One episode with its log files: the MCAP and the Rerun recording streamed while it runs,
+then the optional .npz trajectory and the .json summary, each written under a temporary
+name and renamed when complete, never over an existing file. Without the .npz the episode
+is streamed (:func:`mip_mj.episode.simulate` ``stream``): its memory stays bounded."""
 
 from __future__ import annotations
 
@@ -52,45 +53,74 @@ class Uninterrupted:
 def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: MipParams | None = None,
                controller: Controller | None = None) -> tuple[Trajectory, Outcome, dict]:
     """Run the episode (``params``: a given parameter set, else the scenario's draw;
-    ``controller``: one already built from the scenario, else built here),
-    streaming the MCAP while it runs; then write the .rrd, the .npz trajectory and the
-    .json summary. Every file is written under a temporary name and
-    renamed when complete; nothing existing is overwritten."""
+    ``controller``: one already built from the scenario, else built here), streaming the
+    MCAP and the .rrd while it runs; then write the .npz trajectory and the .json summary.
+    Every file is written under a temporary name and renamed when complete; nothing existing
+    is overwritten. The trajectory returned is whole with ``logging.npz``, else only what the
+    verdict needs (:meth:`Trajectory.kept`)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if mcap else ())
                 + ((".rrd",) if rerun else ()))
     stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
     try:
-        return _write(sc, {s: stem.with_name(stem.name + s) for s in suffixes}, mcap, rerun, params, controller)
+        return _write(sc, {s: stem.with_name(stem.name + s) for s in suffixes}, params, controller)
     finally:
         release(stem)
 
 
-def _write(sc: Scenario, files: dict[str, Path], mcap: bool, rerun: bool, params: MipParams | None,
+class Sinks:
+    """Several chunk sinks fed alike: opened with the model, each chunk to each, closed or aborted together."""
+
+    def __init__(self, sinks: list) -> None:
+        self.sinks = sinks
+
+    def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
+        for s in self.sinks:
+            s.open(model, traj)
+
+    def __call__(self, chunk: Trajectory) -> None:
+        for s in self.sinks:
+            s(chunk)
+
+    def abort(self) -> None:
+        """Abort every sink, even when one of them raises (the first error is raised after)."""
+        errors = []
+        for s in self.sinks:
+            try:
+                s.abort()
+            except BaseException as e:
+                errors.append(e)
+        if errors:
+            raise errors[0]
+
+
+def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
            controller: Controller | None) -> tuple[Trajectory, Outcome, dict]:
     """The episode into ``files`` (suffix → path). Ctrl-C ends the episode (status
     ``interrupted``) and the logs of what ran are still written; any error while writing
-    removes the unfinished file and is raised."""
+    removes the unfinished files and is raised."""
     pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
     params = episode_params(sc, sc.seed) if params is None else params
     meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
             "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
                     "source": sc.source}}
-    sink = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every) if mcap else None
+    mcap = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every) if ".mcap" in files else None
+    rrd = (rerun_log.RerunSink(files[".rrd"], pose_every, disturbance_windows(sc.disturbances, sc.sim.duration))
+           if ".rrd" in files else None)
+    sinks = Sinks([s for s in (mcap, rrd) if s is not None])
     try:
-        traj = simulate(sc, params, sink=Uninterrupted(sink) if sink else None,
-                        on_model=sink.open if sink else None, controller=controller, keep_on_interrupt=True)
-        if sink:
-            sink.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
+        traj = simulate(sc, params, sink=Uninterrupted(sinks) if sinks.sinks else None,
+                        on_model=sinks.open if sinks.sinks else None, controller=controller,
+                        keep_on_interrupt=True, stream=".npz" not in files)
+        if mcap:
+            mcap.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
+        if rrd:
+            rrd.close()
     except BaseException:
-        if sink:
-            sink.abort()
+        sinks.abort()
         raise
     outcome = evaluate(sc, traj)
     record = as_json(sc, traj, outcome, [str(f) for f in files.values()])
-    if rerun:
-        rerun_log.write(files[".rrd"], traj, traj.model, pose_every=pose_every,
-                        windows=disturbance_windows(sc.disturbances, sc.sim.duration))
     if ".npz" in files:
         npz_meta = {**meta, "status": traj.status, "reason": traj.reason}
         write_atomic(files[".npz"], lambda p: npz.write(p, traj, npz_meta))

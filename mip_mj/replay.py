@@ -20,14 +20,18 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 from mip_mj.exit_codes import Exit, RunFailedError, command, one_line
-from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import rerun as rerun_log
+from mip_mj.replay_source import PieceReader
 from mip_mj.scenario import ScenarioError
 from mip_mj.viewer import StopSignalError, WebServe, run_viewer, stop_on_signals, viewer_binary
 from mip_mj.windows import disturbance_windows
+
+T = TypeVar("T")
 
 
 def has_display() -> bool:
@@ -56,22 +60,44 @@ def check_source(src: Path) -> None:
 
 
 def rebuild(src: Path, rrd: Path) -> None:
-    """Write the Rerun recording of the MCAP log ``src`` at ``rrd`` (ScenarioError if unreadable)."""
+    """Write the Rerun recording of the MCAP log ``src`` at ``rrd``, piece by piece (memory
+    stays bounded however long the episode); ScenarioError if the log is unreadable (and no
+    .rrd is left)."""
+    reader = _unreadable_is_bad_input(src, lambda: PieceReader(src))
+    sink: rerun_log.RerunSink | None = None
+    n, t_end = 0, 0.0
     try:
-        log = mcap_log.read(src)
-        traj = mcap_log.trajectory(log)
+        pieces = reader.pieces()
+        while (piece := _unreadable_is_bad_input(src, lambda: next(pieces, None))) is not None:
+            if sink is None:  # the poses' spacing is known once the first piece is read
+                sc = reader.log.scenario
+                windows = disturbance_windows(sc.get("disturbances", []), sc.get("sim", {}).get("duration", 0.0))
+                sink = rerun_log.RerunSink(rrd, reader.pose_every, windows, recording_id=src.stem)
+                sink.open(reader.model, piece)
+            sink(piece)
+            n, t_end = n + piece.n, float(piece.t[-1])
+        if sink is None:
+            raise ScenarioError(f"{src}: cannot read as an episode log: no /mip/state samples")
+        sink.close()
+    except BaseException:
+        if sink is not None:
+            sink.abort()
+        raise
+    finally:
+        reader.close()
+    if not reader.log.complete:
+        print(f"note: {src} is truncated; recovered {n} samples up to t = {t_end:.3f} s", file=sys.stderr)
+    print(f"rebuilt {n} samples ({t_end:.3f} s) → {rrd}")
+
+
+def _unreadable_is_bad_input(src: Path, read: Callable[[], T]) -> T:
+    """``read()``, with what a corrupt or foreign file raises as ScenarioError (exit 2)."""
+    try:
+        return read()
     except StopSignalError:  # SIGTERM while reading: stopping, not a bad file
         raise
     except Exception as e:  # corrupt chunks, foreign files: mcap, zstd, struct and json all raise
         raise ScenarioError(f"{src}: cannot read as an episode log: {type(e).__name__}: {one_line(e)}") from None
-    if not log.complete:
-        print(f"note: {src} is truncated; recovered {traj.n} samples up to t = {traj.t[-1]:.3f} s",
-              file=sys.stderr)
-    sc = log.scenario
-    windows = disturbance_windows(sc.get("disturbances", []), sc.get("sim", {}).get("duration", 0.0))
-    rerun_log.write(rrd, traj, traj.model, recording_id=src.stem, pose_every=mcap_log.pose_every(log, traj),
-                    windows=windows)
-    print(f"rebuilt {traj.n} samples ({traj.t[-1]:.3f} s) → {rrd}" if traj.n else f"→ {rrd}")
 
 
 @command

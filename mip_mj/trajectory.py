@@ -57,14 +57,19 @@ class Trajectory:
     model: mujoco.MjModel | None = field(default=None, repr=False)  # the compiled robot
     mjcf: str | None = field(default=None, repr=False)  # its XML, when a logger asked for it
     start: int = 0  # the episode's sample index of row 0 (a chunk handed to a log sink starts later)
+    #: Rows of the :data:`KEPT_FIELDS` before row 0 of the :data:`WINDOW_FIELDS`: 0, except in a
+    #: streamed episode's own record, whose window fields hold one chunk that rolls along.
+    window_offset: int = 0
 
     @classmethod
-    def allocate(cls, n: int, nq: int, signal_names: tuple[str, ...], **fields) -> Trajectory:
-        z = np.zeros
+    def allocate(cls, n: int, nq: int, signal_names: tuple[str, ...], window: int | None = None,
+                 **fields) -> Trajectory:
+        """``n`` zero samples; the :data:`WINDOW_FIELDS` get ``window`` rows when given."""
+        z, w = np.zeros, n if window is None else window
         return cls(
-            t=z(n), state=z((n, 6)), measured=z((n, 6)), reference=z((n, 6)), u_cmd=z((n, 2)),
-            u=z((n, 2)), disturbance=z((n, len(DISTURBANCE_NAMES))), signals=z((n, len(signal_names))),
-            qpos=z((n, nq)), signal_names=tuple(signal_names), **fields,
+            t=z(n), state=z((n, 6)), measured=z((w, 6)), reference=z((w, 6)), u_cmd=z((w, 2)),
+            u=z((n, 2)), disturbance=z((w, len(DISTURBANCE_NAMES))), signals=z((w, len(signal_names))),
+            qpos=z((w, nq)), signal_names=tuple(signal_names), **fields,
         )
 
     def truncated(self) -> Trajectory:
@@ -73,12 +78,33 @@ class Trajectory:
         arrays = {k: getattr(self, k)[:n].copy() for k in ARRAY_FIELDS}
         return Trajectory(**arrays, **{k: getattr(self, k) for k in RECORD_FIELDS})
 
+    def kept(self) -> Trajectory:
+        """The valid part of the :data:`KEPT_FIELDS` (views), the others empty (0 rows): what a
+        streamed episode returns, all that its verdict and summary read."""
+        n = self.n
+        arrays = {k: getattr(self, k)[:n] if k in KEPT_FIELDS else getattr(self, k)[:0] for k in ARRAY_FIELDS}
+        return Trajectory(**arrays, **{k: getattr(self, k) for k in RECORD_FIELDS if k != "window_offset"})
+
+    @property
+    def whole(self) -> bool:
+        """Whether every array holds the ``n`` samples (False: a streamed episode's :meth:`kept`)."""
+        return all(len(getattr(self, k)) >= self.n for k in WINDOW_FIELDS)
+
     def piece(self, i0: int, i1: int) -> Trajectory:
-        """Rows ``i0:i1`` as a Trajectory of views (no copy): ``n = i1 - i0``, ``start`` the
+        """Samples ``i0:i1`` as a Trajectory of views (no copy): ``n = i1 - i0``, ``start`` the
         episode's index of row ``i0``. What a log sink receives, one chunk at a time."""
-        arrays = {k: getattr(self, k)[i0:i1] for k in ARRAY_FIELDS}
-        fields = {k: getattr(self, k) for k in RECORD_FIELDS if k not in ("n", "start")}
+        w = self.window_offset
+        arrays = {k: getattr(self, k)[i0:i1] if k in KEPT_FIELDS else getattr(self, k)[i0 - w:i1 - w]
+                  for k in ARRAY_FIELDS}
+        fields = {k: getattr(self, k) for k in RECORD_FIELDS if k not in ("n", "start", "window_offset")}
         return Trajectory(**arrays, **fields, n=i1 - i0, start=self.start + i0)
+
+    @classmethod
+    def concatenate(cls, pieces: list[Trajectory]) -> Trajectory:
+        """Consecutive pieces (of one episode) as one new Trajectory, starting where the first does."""
+        arrays = {k: np.concatenate([getattr(p, k)[: p.n] for p in pieces]) for k in ARRAY_FIELDS}
+        fields = {k: getattr(pieces[0], k) for k in RECORD_FIELDS if k not in ("n", "window_offset")}
+        return cls(**arrays, **{**fields, "n": sum(p.n for p in pieces)})
 
     def column(self, name: str) -> np.ndarray:
         """A state column by its paper name (``"phi"``, ``"x_dot"``, ...)."""
@@ -90,4 +116,9 @@ class Trajectory:
 
 
 ARRAY_FIELDS = ("t", "state", "measured", "reference", "u_cmd", "u", "disturbance", "signals", "qpos")
-RECORD_FIELDS = ("signal_names", "status", "reason", "n", "seed", "params", "controller", "model", "mjcf", "start")
+RECORD_FIELDS = ("signal_names", "status", "reason", "n", "seed", "params", "controller", "model", "mjcf", "start",
+                 "window_offset")
+#: What a streamed episode keeps for all its samples (the metrics, the verdict and the summary
+#: read only these: 72 B per sample); the others are held for one chunk at a time.
+KEPT_FIELDS = ("t", "state", "u")
+WINDOW_FIELDS = tuple(k for k in ARRAY_FIELDS if k not in KEPT_FIELDS)

@@ -19,6 +19,9 @@ from mip_mj.trajectory import ARRAY_FIELDS, DISTURBANCE_NAMES, Trajectory
 
 
 def write(path: Path, traj: Trajectory, meta: dict) -> None:
+    """Write the whole ``traj`` (not a streamed episode's :meth:`Trajectory.kept`: the archive holds every array)."""
+    if not traj.whole:
+        raise ValueError("npz.write: the trajectory holds only its kept fields (a streamed episode)")
     arrays = {k: getattr(traj, k) for k in ARRAY_FIELDS}
     with open(path, "wb") as f:
         np.savez(

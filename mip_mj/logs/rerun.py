@@ -1,21 +1,23 @@
-"""Episode recordings for the Rerun viewer (``.rrd``), logged in bulk with ``send_columns``.
+"""Episode recordings for the Rerun viewer (``.rrd``), streamed chunk by chunk while the
+episode runs (:class:`RerunSink`, a chunk sink of :func:`mip_mj.episode.simulate`).
 
 Entities: ``/world`` holds the robot in 3D, its shapes taken from the compiled model's
 visual geoms (a changed model shows changed), posed by ``/world/chassis`` and its wheel
 children over the ``sim_time`` timeline. Time series, one view per unit: ``/plots/m`` (x),
 ``/plots/m_s`` (ẋ), ``/plots/rad`` (φ, ψ), ``/plots/rad_s`` (φ̇, ψ̇), ``/plots/N_m``
 (wheel torques and torque disturbances), ``/plots/N`` (force disturbances, when any),
-``/plots/controller`` (the controller's internals); a reference column is drawn where it is
-not zero throughout. Each view's y range leaves a band above the data, a row per legend
-entry, for the legend in its top-right corner (so it covers no curve), and a row below the
-data where the disturbance windows are thick grey bars; the window edges are also
-``/events`` text-log entries on the timeline.
+``/plots/controller`` (the controller's internals), each column its own entity below its
+view, sent where it changes (:mod:`mip_mj.logs.rerun_series`); a reference column is drawn
+where it is not zero throughout. Each view's y range leaves a band above the data, a row
+per legend entry, for the legend in its top-right corner (so it covers no curve), and a row
+below the data where the disturbance windows are thick grey bars; the window edges are also
+``/events`` text-log entries on the timeline. The ranges need the whole episode: the
+blueprint, the bars and the events are sent when the recording closes.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -24,68 +26,132 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from mip_mj.logs import rrd_flush
+from mip_mj.logs.rerun_series import LEGEND_ROW, LEGEND_SHARE, Entity, SeriesStream, UnitView
 from mip_mj.plant import WHEELS
-from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES, Trajectory
+from mip_mj.trajectory import Trajectory
 from mip_mj.windows import Window
 
+__all__ = ["LEGEND_ROW", "LEGEND_SHARE", "RerunSink", "UnitView", "blueprint", "write"]
 COLLISION_GROUP = 3  # collision-only geoms (the narrow tyres) are not drawn
-LEGEND_ROW = 0.12  # of a view's data span: the row below the data that holds the disturbance bars
-LEGEND_SHARE = 19 / 220  # a legend row's share of a plot's height (19 px rows in a ~220 px plot, 1800×1000 window)
+#: Samples held before they are sent: each send of an entity costs ~0.3 ms and ~1.4 KiB of
+#: schema, which per 1 s chunk at 1 kHz was ~20 B a sample; 10 s of samples is ~3 MB held.
+BATCH = 10_000
 
 
-@dataclass
-class UnitView:
-    """One time-series view: entity path, title (with the unit), and its named columns."""
+class RerunSink:
+    """Streams an episode into the .rrd ``path`` while it runs: :meth:`open` once the model
+    exists (``simulate(on_model=...)``), then each chunk (:meth:`Trajectory.piece`) as it is
+    final, then :meth:`close` (or :meth:`abort`). Written under ``.<name>.part-<pid>`` and
+    linked to ``path`` when complete; never over an existing file. Poses every ``pose_every``
+    samples of the episode; ``windows``: the disturbance windows to mark."""
 
-    path: str
-    title: str
-    names: list[str]
-    values: np.ndarray  # (n, len(names))
+    def __init__(self, path: Path, pose_every: int = 1, windows: list[Window] = (),
+                 recording_id: str | None = None) -> None:
+        if path.exists():
+            raise FileExistsError(f"{path} exists; not overwriting")
+        self.path, self.pose_every, self.windows = path, max(1, pose_every), list(windows)
+        self.recording_id = recording_id or path.stem
+        self.tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
+        self.rec: rr.RecordingStream | None = None
 
-    @property
-    def band(self) -> float:
-        """Free space above the data, in data spans, for the legend (its entries + the bars' entry)."""
-        share = min(0.7, LEGEND_SHARE * (len(self.names) + 1.5))  # of the plot's height
-        return share * (1 + 1.5 * LEGEND_ROW) / (1 - share)
+    def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
+        """Start the file and log the robot's shapes (static)."""
+        self.rec = rec = rr.RecordingStream("mip-mj", recording_id=self.recording_id)
+        rec.save(str(self.tmp))
+        self.series = SeriesStream(traj.signal_names)
+        rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        _geoms(rec, model, 0, "/world")
+        _geoms(rec, model, model.body("chassis").id, "/world/chassis")
+        self.wheels = []  # (entity path, qpos address, offset from the chassis)
+        for w in WHEELS:
+            b = model.body(w).id
+            self.wheels.append((f"/world/chassis/{w}", int(model.jnt_qposadr[model.joint(w).id]),
+                                model.body_pos[b].copy()))
+            _geoms(rec, model, b, self.wheels[-1][0])
+        self.declared: set[str] = set()
+        self.held: list[Trajectory] = []  # chunks taken, not yet sent
+        self.n_held = 0
 
-    def _span(self) -> tuple[float, float, float]:
-        finite = self.values[np.isfinite(self.values)]
-        lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
-        return lo, hi, max(hi - lo, 1e-6 * max(abs(lo), abs(hi)), 1e-9)
+    def __call__(self, chunk: Trajectory) -> None:
+        """Take the samples of ``chunk``; they are sent once :data:`BATCH` samples are held."""
+        self.held.append(chunk.truncated())  # a copy: a streamed episode reuses the chunk's rows
+        self.n_held += chunk.n
+        if self.n_held >= BATCH:
+            self._send_held()
 
-    def y_range(self) -> tuple[float, float]:
-        """The data, a row below it for the disturbance bars, the legend's band above it."""
-        lo, hi, span = self._span()
-        return lo - 1.5 * LEGEND_ROW * span, hi + self.band * span
+    def _send_held(self) -> None:
+        """The samples held: poses on the episode's grid, the series where they change."""
+        if not self.held:
+            return
+        chunk = Trajectory.concatenate(self.held)
+        self.held, self.n_held = [], 0
+        rec, n = self.rec, chunk.n
+        first = -(-chunk.start // self.pose_every) * self.pose_every - chunk.start
+        idx = np.arange(first, n, self.pose_every)
+        if len(idx):
+            times = rr.TimeColumn("sim_time", duration=chunk.t[idx])
+            q = chunk.qpos[idx]
+            rec.send_columns("/world/chassis", indexes=[times], columns=rr.Transform3D.columns(
+                translation=q[:, 0:3], quaternion=q[:, [4, 5, 6, 3]]))
+            for path, adr, offset in self.wheels:
+                th, z = q[:, adr], np.zeros(len(idx))
+                rec.send_columns(path, indexes=[times], columns=rr.Transform3D.columns(
+                    translation=np.repeat(offset[None, :], len(idx), axis=0),
+                    quaternion=np.column_stack([z, np.sin(th / 2), z, np.cos(th / 2)])))
+        self._send(self.series.push(chunk), rec)
 
-    def bar_level(self) -> float:
-        """Where the disturbance bars go: the row below the data."""
-        lo, _hi, span = self._span()
-        return lo - 0.75 * LEGEND_ROW * span
+    def _send(self, points: list[tuple[Entity, np.ndarray, np.ndarray]], rec: rr.RecordingStream) -> None:
+        for e, t, v in points:
+            if e.path not in self.declared:  # its legend entries, once
+                rec.log(e.path, rr.SeriesLines(names=list(e.names)), static=True)
+                self.declared.add(e.path)
+            rec.send_columns(e.path, indexes=[rr.TimeColumn("sim_time", duration=t)],
+                             columns=rr.Scalars.columns(scalars=v))
+
+    def close(self) -> Path:
+        """The last samples, the disturbance windows and the blueprint (now that the ranges are
+        known); then flush (raises, not hangs, on a full disk) and link the file into place."""
+        try:
+            self._send_held()
+            self._send(self.series.finish(), self.rec)
+            views = self.series.views()
+            _mark_windows(self.rec, views, self.windows)
+            self.rec.send_blueprint(blueprint(views, events=bool(self.windows)), make_active=True,
+                                    make_default=True)
+            rec, self.rec = self.rec, None  # abort() must not flush it again
+            rrd_flush.flush(rec, self.tmp)
+            rec.disconnect()
+            os.link(self.tmp, self.path)
+        finally:
+            self.tmp.unlink(missing_ok=True)
+        return self.path
+
+    def abort(self) -> None:
+        """Drop the unfinished file (after an error elsewhere). The recording is flushed first so
+        that its writer is done with the file; on a full disk that raises WriterStalledError
+        (the command then ends at once) instead of hanging at exit."""
+        rec, self.rec = self.rec, None
+        try:
+            if rec is not None:
+                rrd_flush.flush(rec, self.tmp)
+                rec.disconnect()
+        finally:
+            self.tmp.unlink(missing_ok=True)
 
 
-def unit_views(traj: Trajectory) -> list[UnitView]:
-    """The time series grouped by unit; empty groups and all-zero references are left out."""
-    n, s, r, d = traj.n, traj.state[:traj.n], traj.reference[:traj.n], traj.disturbance[:traj.n]
-
-    def cols(pairs):
-        kept = [(name, v) for name, v, always in pairs if always or np.any(v != 0)]
-        return [k for k, _ in kept], (np.column_stack([v for _, v in kept]) if kept else np.zeros((n, 0)))
-
-    def state(idx):
-        return [(STATE_NAMES[i], s[:, i], True) for i in idx] + [(f"{STATE_NAMES[i]}_ref", r[:, i], False) for i in idx]
-
-    groups = [("/plots/m", "position x [m]", state([0])), ("/plots/m_s", "velocity ẋ [m/s]", state([1])),
-              ("/plots/rad", "angles φ, ψ [rad]", state([4, 2])), ("/plots/rad_s", "rates φ̇, ψ̇ [rad/s]", state([5, 3])),
-              ("/plots/N_m", "torques [N·m]", [(k, traj.u[:n, i], True) for i, k in enumerate(TORQUE_NAMES)]
-               + [(k, traj.u_cmd[:n, i], True) for i, k in enumerate(COMMAND_NAMES)]
-               + [(k, d[:, i], False) for i, k in enumerate(DISTURBANCE_NAMES[:5])]),
-              ("/plots/N", "disturbance forces [N]",
-               [(k, d[:, 5 + i], False) for i, k in enumerate(DISTURBANCE_NAMES[5:])]),
-              ("/plots/controller", "controller internals (u_eq, u_sw [N·m]; s; γ [N·m])",
-               [(k, traj.signals[:n, i], True) for i, k in enumerate(traj.signal_names)])]
-    views = [UnitView(path, title, *cols(pairs)) for path, title, pairs in groups]
-    return [v for v in views if v.names]
+def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str | None = None,
+          pose_every: int = 1, windows: list[Window] = (), chunk: int = 1000) -> Path:
+    """Write a whole ``traj`` as an .rrd at ``path`` through a :class:`RerunSink`, ``chunk``
+    samples at a time."""
+    sink = RerunSink(path, pose_every, windows, recording_id)
+    try:
+        sink.open(model, traj)
+        for i in range(0, traj.n, chunk):
+            sink(traj.piece(i, min(i + chunk, traj.n)))
+        return sink.close()
+    except BaseException:
+        sink.abort()
+        raise
 
 
 def blueprint(views: list[UnitView] | None = None, events: bool = False) -> rrb.Blueprint:
@@ -122,61 +188,6 @@ def _geoms(rec: rr.RecordingStream, model: mujoco.MjModel, body: int, path: str)
             rec.log(gpath, rr.Boxes3D(half_sizes=[[2.0, 2.0, 0.001]], colors=[rgba]), static=True)
         elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
             rec.log(gpath, rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[rgba]), static=True)
-
-
-def _series(rec: rr.RecordingStream, path: str, names: list[str], times: rr.TimeColumn, values: np.ndarray) -> None:
-    if values.shape[1] == 0:
-        return
-    rec.log(path, rr.SeriesLines(names=names), static=True)
-    rec.send_columns(path, indexes=[times], columns=rr.Scalars.columns(scalars=values))
-
-
-def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str | None = None,
-          pose_every: int = 1, windows: list[Window] = ()) -> Path:
-    """Write ``traj`` as an .rrd at ``path`` (atomically: a temporary name, then renamed)."""
-    if path.exists():
-        raise FileExistsError(f"{path} exists; not overwriting")
-    tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
-    rec = rr.RecordingStream("mip-mj", recording_id=recording_id or path.stem)
-    try:
-        rec.save(str(tmp), default_blueprint=blueprint(unit_views(traj), events=bool(windows)))
-        log_recording(rec, traj, model, pose_every, windows)
-        rrd_flush.flush(rec, tmp)  # raises, not hangs, on a full disk
-        rec.disconnect()
-        os.link(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
-
-
-def log_recording(rec: rr.RecordingStream, traj: Trajectory, model: mujoco.MjModel, pose_every: int = 1,
-                  windows: list[Window] = ()) -> None:
-    """Everything of one episode into an open recording; 3D poses every ``pose_every`` samples;
-    ``windows``: the disturbance windows to mark."""
-    n = traj.n
-    times = rr.TimeColumn("sim_time", duration=traj.t[:n])
-    pose_idx = np.arange(0, n, max(1, pose_every))
-    pose_times = rr.TimeColumn("sim_time", duration=traj.t[pose_idx])
-    rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    _geoms(rec, model, 0, "/world")
-    chassis = model.body("chassis").id
-    _geoms(rec, model, chassis, "/world/chassis")
-    q = traj.qpos[pose_idx]
-    rec.send_columns("/world/chassis", indexes=[pose_times], columns=rr.Transform3D.columns(
-        translation=q[:, 0:3], quaternion=q[:, [4, 5, 6, 3]]))
-    for w in WHEELS:
-        b = model.body(w).id
-        wpath = f"/world/chassis/{w}"
-        _geoms(rec, model, b, wpath)
-        th = q[:, int(model.jnt_qposadr[model.joint(w).id])]
-        z = np.zeros(len(th))
-        quat = np.column_stack([z, np.sin(th / 2), z, np.cos(th / 2)])
-        rec.send_columns(wpath, indexes=[pose_times], columns=rr.Transform3D.columns(
-            translation=np.repeat(model.body_pos[b][None, :], len(th), axis=0), quaternion=quat))
-    views = unit_views(traj)
-    for v in views:
-        _series(rec, v.path, v.names, times, v.values)
-    _mark_windows(rec, views, windows)
 
 
 def _mark_windows(rec: rr.RecordingStream, views: list[UnitView], windows: list[Window]) -> None:
