@@ -5,6 +5,10 @@ with its torques held in between (zero-order hold) and clipped to the actuator l
 ``sim.control_delay`` = d each command is applied d control periods late (zero torque before).
 The episode is a pure function of (scenario, parameter set, seed).
 
+A streamed episode holds the per-sample arrays for one chunk window that rolls along, but
+t, the state and u for every sample (:func:`simulate` ``stream``). What an episode is built
+from (seeds, parameters, reference, controller) is :mod:`mip_mj.episode_setup`.
+
 (Over 250 lines because the loop's three parts stay side by side on purpose: the Episode
 state machine, the chunked/interruptible driver, and the Python stepper the compiled loop
 must match sample by sample.)
@@ -14,59 +18,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from mip_mj import compiled_loop, controllers
 from mip_mj.disturbance import Disturbances
-from mip_mj.linear import state_space
+from mip_mj.episode_setup import Seeds, episode_params, make_controller, reference_table
 from mip_mj.params import MipParams
 from mip_mj.plant import MODEL_PATH, StateMap, model_spec
 from mip_mj.scenario import Scenario
 from mip_mj.trajectory import STATE_NAMES, WINDOW_FIELDS, Trajectory
 
-
-@dataclass(frozen=True)
-class Seeds:
-    """The independent random streams of one episode, all spawned from one seed."""
-
-    params: np.random.SeedSequence
-    sensor: np.random.SeedSequence
-    disturbance: np.random.SeedSequence
-
-    @classmethod
-    def from_seed(cls, seed: int) -> Seeds:
-        return cls(*np.random.SeedSequence(seed).spawn(3))
-
-
-def episode_params(scenario: Scenario, seed: int) -> MipParams:
-    """The parameter set an episode runs with: the scenario's, randomized when asked."""
-    base = scenario.base_params()
-    rnd = scenario.robot.randomize
-    if rnd is None:
-        return base
-    return base.randomized(Seeds.from_seed(seed).params, rnd.fraction, rnd.names)
-
-
-def reference_table(scenario: Scenario, t: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """The reference state at times ``t`` (N,) into ``out`` (N, 6): position and heading
-    steps, zero rates and tilt."""
-    ref = scenario.reference
-    out[:] = 0.0
-    out[:, 0] = np.where(t >= ref.x.start, ref.x.value, 0.0)
-    out[:, 2] = np.where(t >= ref.psi.start, ref.psi.value, 0.0)
-    return out
-
-
-def make_controller(scenario: Scenario) -> controllers.Controller:
-    """The scenario's controller, designed on the linear model of ``controller.design``, else
-    of the *nominal* robot (the scenario's parameters before randomization: a controller
-    never knows the draw)."""
-    A, B = state_space(scenario.design_params())
-    spec = scenario.controller
-    return controllers.make(spec.name, A, B, scenario.sim.control_period, **spec.params)
+__all__ = ["ChunkSink", "Episode", "Seeds", "episode_params", "make_controller", "python_stepper",
+           "reference_table", "simulate"]
 
 
 #: MuJoCo's mjMAXVAL: a larger control is zeroed by MuJoCo with a warning, so the loop stops first.

@@ -18,16 +18,20 @@ MB = 1 << 20
 DEFAULT_MAX_MEMORY_MB = 4096
 DEFAULT_MAX_LOG_MB = 4096
 #: The interpreter with numpy, MuJoCo, Rerun and foxglove loaded, and what a run holds besides
-#: its samples (peak RSS of `mip-mj run disturbance --set disturbances=[]`: 275 MiB at 1 s,
-#: 366 MiB at 60 s, 626 MiB at 300 s, /usr/bin/time -v; 2026-12-13).
-BASE_MEMORY_B = 300 * MB
-#: Peak bytes per control sample while an episode is simulated and logged (the Trajectory, its
-#: truncated copy and the Rerun columns): the slope of those peaks, 1136 B, rounded up.
-MEMORY_PER_SAMPLE_B = 1150
-#: Log bytes per control sample at 1 kHz (the same 300 s run: 67.0 MB of .rrd; with the disturbance
-#: channel, 3600 s of disturbance.yaml: 1025.8 MB of MCAP, 285 B per sample).
+#: its samples (peak RSS of `mip-mj run disturbance --set sim.duration=1 --set disturbances=[]`:
+#: 364 MiB, /usr/bin/time -v; 2026-12-13).
+BASE_MEMORY_B = 370 * MB
+#: Peak bytes per control sample of a streamed episode (a run with its logs, no .npz): t, the state
+#: and u kept (72 B) and the metrics' temporaries at the end; the rest is one chunk. Peak RSS of
+#: `mip-mj run disturbance`: 411 MiB at 300 s, 848 MiB at 3600 s (141–164 B per sample), rounded up.
+STREAMED_PER_SAMPLE_B = 170
+#: Peak bytes per control sample of an episode held whole (a sweep's, `--compare`, `--npz`): the
+#: Trajectory (~376 B), its truncated copy and the .npz writing (300 s with --npz: 593 MiB, 800 B).
+WHOLE_PER_SAMPLE_B = 820
+#: Log bytes per control sample at 1 kHz (3600 s of disturbance.yaml: 1025.8 MB of MCAP, 285 B per
+#: sample; 748.9 MB of .rrd, 208 B, and 62.5 MB at 300 s, streamed with stepwise series).
 MCAP_PER_SAMPLE_B = 285
-RRD_PER_SAMPLE_B = 224
+RRD_PER_SAMPLE_B = 210
 
 
 @dataclass(frozen=True)
@@ -47,16 +51,20 @@ class Estimate:
     log_b: float
 
 
-def estimate(sc: Scenario, mcap: bool = True, rerun: bool = True) -> Estimate:
-    """The peak memory and the log size of ``sc``'s episode, from its number of control samples."""
+def estimate(sc: Scenario, mcap: bool = True, rerun: bool = True, streamed: bool = False) -> Estimate:
+    """The peak memory and the log size of ``sc``'s episode, from its number of control samples;
+    ``streamed``: run with its logs (:func:`mip_mj.logged_episode.run_logged`), which streams it
+    unless ``logging.npz`` asks for the whole trajectory."""
     n = sc.sim.duration / sc.sim.control_period + 1
     log = n * ((MCAP_PER_SAMPLE_B if mcap else 0) + (RRD_PER_SAMPLE_B if rerun else 0))
-    return Estimate(int(min(n, 2**62)), BASE_MEMORY_B + n * MEMORY_PER_SAMPLE_B, log)
+    per_sample = STREAMED_PER_SAMPLE_B if streamed and not sc.logging.npz else WHOLE_PER_SAMPLE_B
+    return Estimate(int(min(n, 2**62)), BASE_MEMORY_B + n * per_sample, log)
 
 
-def check_size(sc: Scenario, limits: Limits, mcap: bool = True, rerun: bool = True) -> Estimate:
+def check_size(sc: Scenario, limits: Limits, mcap: bool = True, rerun: bool = True,
+               streamed: bool = False) -> Estimate:
     """The estimate, or ScenarioError naming it and the option that raises the limit."""
-    est = estimate(sc, mcap, rerun)
+    est = estimate(sc, mcap, rerun, streamed)
     what = f"{sc.source}: sim.duration {sc.sim.duration:g} s at control_period {sc.sim.control_period:g} s"
     if est.memory_b > limits.max_memory_mb * MB:
         raise ScenarioError(f"{what} needs about {est.memory_b / MB:,.4g} MiB of memory, more than the "
@@ -88,8 +96,10 @@ def design(sc: Scenario) -> Controller:
         raise ScenarioError(f"{sc.source}: controller: {e}") from None
 
 
-def check(sc: Scenario, limits: Limits, mcap: bool = True, rerun: bool = True) -> Controller:
-    """Everything checked before the episode: sizes, the model, the controller (built once)."""
-    check_size(sc, limits, mcap, rerun)
+def check(sc: Scenario, limits: Limits, mcap: bool = True, rerun: bool = True,
+          streamed: bool = False) -> Controller:
+    """Everything checked before the episode: sizes (``streamed``: see :func:`estimate`), the
+    model, the controller (built once)."""
+    check_size(sc, limits, mcap, rerun, streamed)
     compile_model(sc)
     return design(sc)

@@ -48,7 +48,8 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller]:
         overrides.append(f"seed={args.seed}")
     sc = scenario_mod.load(args.scenario, overrides)
     mcap, rerun = sc.logging.mcap and not args.no_mcap, sc.logging.rerun and not args.no_rerun
-    return sc, preflight.check(sc, limits, mcap and not args.compare, rerun and not args.compare)
+    return sc, preflight.check(sc, limits, mcap and not args.compare, rerun and not args.compare,
+                               streamed=not args.compare)
 
 
 def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:

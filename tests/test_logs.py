@@ -211,19 +211,31 @@ def test_the_readme_matplotlib_example_runs(logged, tmp_path, monkeypatch):
 def test_rerun_views_hold_one_unit_each_and_mark_the_disturbance(logged):
     from mip_mj.logs import rerun as rerun_log
     from mip_mj.logs.mcap_schema import field_unit
+    from mip_mj.logs.rerun_series import SeriesStream
+    from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, TORQUE_NAMES
     from mip_mj.windows import disturbance_windows
 
     _rc, files, traj = logged
-    views = rerun_log.unit_views(traj)
+    stream = SeriesStream(traj.signal_names)
+    for i in range(0, traj.n, 700):  # the ranges are kept chunk by chunk
+        stream.push(traj.piece(i, min(i + 700, traj.n)))
+    views = stream.views()
+    data = {**{k: traj.state[:, i] for i, k in enumerate(STATE_NAMES)},
+            **{f"{k}_ref": traj.reference[:, i] for i, k in enumerate(STATE_NAMES)},
+            **{k: traj.u[:, i] for i, k in enumerate(TORQUE_NAMES)},
+            **{k: traj.u_cmd[:, i] for i, k in enumerate(COMMAND_NAMES)},
+            **{k: traj.disturbance[:, i] for i, k in enumerate(DISTURBANCE_NAMES)},
+            **{k: traj.signals[:, i] for i, k in enumerate(traj.signal_names)}}
     assert [v.path for v in views] == ["/plots/m", "/plots/m_s", "/plots/rad", "/plots/rad_s", "/plots/N_m",
                                        "/plots/controller"]  # no force disturbance here: no N view
     for v in views[:-1]:
         assert len({field_unit(n.removesuffix("_ref"))[0] for n in v.names}) == 1, v.names
         lo, hi = v.y_range()
-        top = np.nanmax(v.values)
+        values = np.column_stack([data[n] for n in v.names])
+        assert (v.lo, v.hi) == (values.min(), values.max())
         rows = min(0.7, rerun_log.LEGEND_SHARE * (len(v.names) + 1.5))  # the legend's height share
-        assert hi - top >= (rows - 1e-9) * (hi - lo)  # its band above every curve
-        assert lo < v.bar_level() < np.nanmin(v.values)  # the disturbance bars below the data
+        assert hi - values.max() >= (rows - 1e-9) * (hi - lo)  # its band above every curve
+        assert lo < v.bar_level() < values.min()  # the disturbance bars below the data
     assert "wheel_T1" in views[4].names and "x_ref" not in views[0].names  # all-zero reference left out
     sc = load(ROOT / "scenarios" / "disturbance.yaml")
     assert [(w.start, w.end) for w in disturbance_windows(sc.disturbances, 12.0)] == [(4.5, 5.5)]

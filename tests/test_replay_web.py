@@ -116,6 +116,6 @@ def test_a_stop_signal_while_rebuilding_is_not_reported_as_a_bad_file(tmp_path, 
     def stopped(path):
         raise StopSignalError(15)
 
-    monkeypatch.setattr(replay_cmd.mcap_log, "read", stopped)
+    monkeypatch.setattr(replay_cmd, "PieceReader", stopped)
     with pytest.raises(StopSignalError):
         replay_cmd.rebuild(tmp_path / "x.mcap", tmp_path / "x.rrd")
