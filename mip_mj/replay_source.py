@@ -12,13 +12,13 @@ part-way (``complete`` is then False); other decoding errors are raised.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
 import mujoco
 import numpy as np
+import orjson
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
@@ -70,7 +70,9 @@ class PieceReader:
 
     def _seeking(self, reader: Any) -> Iterator[tuple]:
         try:
-            yield from reader.iter_messages(log_time_order=True)
+            # In file order: the writer logs each sample's messages, then the next sample's (and the
+            # library's heap merge for log-time order cost 60 % of the reading).
+            yield from reader.iter_messages(log_time_order=False)
         except CUT:  # a chunk that cannot be read: what came before it is kept, as in a cut log
             self.log.complete = False
 
@@ -105,7 +107,7 @@ class PieceReader:
         messages = self._messages if self._first is None else _chain(self._first, self._messages)
         for schema, channel, message in messages:
             if channel.message_encoding == "json":
-                row = json.loads(message.data)
+                row = orjson.loads(message.data)
                 if self.log.origin_ns < 0:
                     self.log.origin_ns = message.log_time - round(row["t"] * 1e9)
                 topic_rows = rows.setdefault(channel.topic, [])

@@ -109,3 +109,18 @@ def test_short_episodes_are_not_windowed_and_the_gym_episode_holds_everything():
     ep = Episode(sc)
     assert not ep.streamed and all(len(getattr(ep.traj, f)) == ep.n_ctrl + 1 for f in ARRAY_FIELDS)
     assert ep.apply_at.dtype == bool and ep.apply_at.shape == (ep.n_ctrl,)
+
+
+def test_preflight_counts_a_streamed_run_by_what_it_keeps_and_an_npz_run_whole():
+    from mip_mj import preflight, run
+    from mip_mj.scenario import ScenarioError
+
+    hour = ["disturbance", "--set", "sim.duration=3600", "--max-memory", "1500", "--out", "/nonexistent"]
+    sc, _ctrl = run.prepare(run.parse_args(hour, "run"))  # fits: ~950 MiB estimated
+    est = preflight.estimate(sc, streamed=True)
+    assert est.memory_b == preflight.BASE_MEMORY_B + 3_600_001 * preflight.STREAMED_PER_SAMPLE_B < 1 << 30
+    assert preflight.estimate(sc).memory_b > 3 * (1 << 30)  # held whole (a sweep's episode): refused
+    with pytest.raises(ScenarioError, match="MiB of memory"):  # the .npz holds the whole episode
+        run.prepare(run.parse_args([*hour, "--npz"], "run"))
+    with pytest.raises(ScenarioError, match="MiB of memory"):  # so does --compare
+        run.prepare(run.parse_args([*hour, "--compare", "h2,h2smc"], "run"))
