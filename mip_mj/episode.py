@@ -58,8 +58,8 @@ class Episode:
         seed = scenario.seed if seed is None else seed
         params = episode_params(scenario, seed) if params is None else params
         seeds = Seeds.from_seed(seed)
-        self.scenario, sim = scenario, scenario.sim
-        self.sim = sim
+        self.scenario, self.sim = scenario, scenario.sim
+        sim = self.sim
         spec = model_spec(params, scenario.model_path() or MODEL_PATH)
         spec.option.timestep = sim.timestep
         for actuator in spec.actuators:  # the model's motors saturate where the loop does
