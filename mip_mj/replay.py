@@ -25,8 +25,8 @@ from pathlib import Path
 from typing import TypeVar
 
 from mip_mj.exit_codes import Exit, RunFailedError, command, one_line
+from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import rerun as rerun_log
-from mip_mj.replay_source import PieceReader
 from mip_mj.scenario import ScenarioError
 from mip_mj.viewer import StopSignalError, WebServe, run_viewer, stop_on_signals, viewer_binary
 from mip_mj.windows import disturbance_windows
@@ -60,20 +60,20 @@ def check_source(src: Path) -> None:
 
 
 def rebuild(src: Path, rrd: Path) -> None:
-    """Write the Rerun recording of the MCAP log ``src`` at ``rrd``, piece by piece (memory
+    """Write the Rerun recording of the MCAP log ``src`` at ``rrd``, chunk by chunk (memory
     stays bounded however long the episode); ScenarioError if the log is unreadable (and no
     .rrd is left)."""
-    reader = _unreadable_is_bad_input(src, lambda: PieceReader(src))
+    log = mcap_log.McapLog()
+    pieces = mcap_log.iter_pieces(src, log)
     sink: rerun_log.RerunSink | None = None
     n, t_end = 0, 0.0
     try:
-        pieces = reader.pieces()
         while (piece := _unreadable_is_bad_input(src, lambda: next(pieces, None))) is not None:
-            if sink is None:  # the poses' spacing is known once the first piece is read
-                sc = reader.log.scenario
+            if sink is None:  # the log's records and the poses' spacing are known with the first piece
+                sc = log.scenario
                 windows = disturbance_windows(sc.get("disturbances", []), sc.get("sim", {}).get("duration", 0.0))
-                sink = rerun_log.RerunSink(rrd, reader.pose_every, windows, recording_id=src.stem)
-                sink.open(reader.model, piece)
+                sink = rerun_log.RerunSink(rrd, mcap_log.pose_every(log, piece), windows, recording_id=src.stem)
+                sink.open(piece.model, piece)
             sink(piece)
             n, t_end = n + piece.n, float(piece.t[-1])
         if sink is None:
@@ -83,9 +83,7 @@ def rebuild(src: Path, rrd: Path) -> None:
         if sink is not None:
             sink.abort()
         raise
-    finally:
-        reader.close()
-    if not reader.log.complete:
+    if not log.complete:
         print(f"note: {src} is truncated; recovered {n} samples up to t = {t_end:.3f} s", file=sys.stderr)
     print(f"rebuilt {n} samples ({t_end:.3f} s) → {rrd}")
 

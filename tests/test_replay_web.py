@@ -113,9 +113,9 @@ def test_a_stop_signal_while_rebuilding_is_not_reported_as_a_bad_file(tmp_path, 
     from mip_mj import replay as replay_cmd
     from mip_mj.viewer import StopSignalError
 
-    def stopped(path):
+    def stopped(path, log=None):
         raise StopSignalError(15)
 
-    monkeypatch.setattr(replay_cmd, "PieceReader", stopped)
+    monkeypatch.setattr(replay_cmd.mcap_log, "iter_pieces", stopped)
     with pytest.raises(StopSignalError):
         replay_cmd.rebuild(tmp_path / "x.mcap", tmp_path / "x.rrd")

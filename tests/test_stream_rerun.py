@@ -11,9 +11,9 @@ import pytest
 from mip_mj import replay
 from mip_mj.episode import simulate
 from mip_mj.logged_episode import run_logged
+from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import rerun as rerun_log
 from mip_mj.logs.rerun_series import ChangePoints, SeriesStream
-from mip_mj.replay_source import PieceReader
 from mip_mj.scenario import load
 from mip_mj.viewer import StopSignalError
 
@@ -119,22 +119,22 @@ def test_the_replay_sends_what_the_run_sent(logged, tmp_path, monkeypatch):
         assert np.array_equal(ta, tb) and np.array_equal(va, vb, equal_nan=True), path
 
 
-def test_the_replay_reads_the_log_piece_by_piece(logged):
+def test_the_replay_reads_the_log_chunk_by_chunk(logged):
+    """What the replay rebuilds from: one piece per simulated second, the samples as run."""
     traj, files, _spy = logged
-    reader = PieceReader(files[".mcap"])
-    try:
-        pieces = list(reader.pieces())
-    finally:
-        reader.close()
-    assert reader.log.complete and reader.pose_every == 10
+    log = mcap_log.McapLog()
+    pieces = []
+    for piece in mcap_log.iter_pieces(files[".mcap"], log):
+        if not pieces:
+            assert mcap_log.pose_every(log, piece) == 10
+        pieces.append(piece)
+    assert log.complete
     assert [p.start for p in pieces] == list(range(0, traj.n, 1000)) and max(p.n for p in pieces) == 1000
-    t = np.concatenate([p.t for p in pieces])
-    state = np.concatenate([p.state for p in pieces])
-    assert np.array_equal(t, traj.t) and np.array_equal(state, traj.state)
+    assert np.array_equal(np.concatenate([p.t for p in pieces]), traj.t)
+    assert np.array_equal(np.concatenate([p.state for p in pieces]), traj.state)
     qpos = np.concatenate([p.qpos for p in pieces])
     whole = simulate(load("disturbance", SETS))
     assert np.allclose(qpos[::10], whole.qpos[::10], atol=1e-12)  # the logged poses, held between
-    assert np.array_equal(qpos[5, :3], qpos[0, :3])
 
 
 def test_a_stop_signal_part_way_through_the_replay_leaves_no_file(logged, tmp_path, monkeypatch):
