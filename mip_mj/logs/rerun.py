@@ -31,7 +31,7 @@ from mip_mj.plant import WHEELS
 from mip_mj.trajectory import Trajectory
 from mip_mj.windows import Window
 
-__all__ = ["LEGEND_ROW", "LEGEND_SHARE", "RerunSink", "UnitView", "blueprint", "write"]
+__all__ = ["LEGEND_ROW", "LEGEND_SHARE", "RerunSink", "UnitView", "blueprint"]
 COLLISION_GROUP = 3  # collision-only geoms (the narrow tyres) are not drawn
 #: Samples held before they are sent: each send of an entity costs ~0.3 ms and ~1.4 KiB of
 #: schema, which per 1 s chunk at 1 kHz was ~20 B a sample; 10 s of samples is ~3 MB held.
@@ -137,21 +137,6 @@ class RerunSink:
                 rec.disconnect()
         finally:
             self.tmp.unlink(missing_ok=True)
-
-
-def write(path: Path, traj: Trajectory, model: mujoco.MjModel, recording_id: str | None = None,
-          pose_every: int = 1, windows: list[Window] = (), chunk: int = 1000) -> Path:
-    """Write a whole ``traj`` as an .rrd at ``path`` through a :class:`RerunSink`, ``chunk``
-    samples at a time."""
-    sink = RerunSink(path, pose_every, windows, recording_id)
-    try:
-        sink.open(model, traj)
-        for i in range(0, traj.n, chunk):
-            sink(traj.piece(i, min(i + chunk, traj.n)))
-        return sink.close()
-    except BaseException:
-        sink.abort()
-        raise
 
 
 def blueprint(views: list[UnitView] | None = None, events: bool = False) -> rrb.Blueprint:
