@@ -23,14 +23,14 @@ DEFAULT_MAX_LOG_MB = 4096
 BASE_MEMORY_B = 370 * MB
 #: Peak bytes per control sample of a streamed episode (a run with its logs, no .npz): t, the state
 #: and u kept (72 B) and the metrics' temporaries at the end; the rest is one chunk. Peak RSS of
-#: `mip-mj run disturbance`: 411 MiB at 300 s, 848 MiB at 3600 s (141–164 B per sample), rounded up.
+#: `mip-mj run disturbance`: 411 MiB at 300 s, 850 MiB at 3600 s (141–164 B per sample), rounded up.
 STREAMED_PER_SAMPLE_B = 170
 #: Peak bytes per control sample of an episode held whole (a sweep's, `--compare`, `--npz`): the
 #: Trajectory (~376 B), its truncated copy and the .npz writing (300 s with --npz: 593 MiB, 800 B).
 WHOLE_PER_SAMPLE_B = 820
-#: Log bytes per control sample at 1 kHz (3600 s of disturbance.yaml: 1025.8 MB of MCAP, 285 B per
-#: sample; 748.9 MB of .rrd, 208 B, and 62.5 MB at 300 s, streamed with stepwise series).
-MCAP_PER_SAMPLE_B = 285
+#: Log bytes per control sample at 1 kHz (3600 s of disturbance.yaml: 836.4 MB of MCAP in its bulk
+#: protobuf form, 232 B per sample; 748.9 MB of .rrd, 208 B, streamed with stepwise series).
+MCAP_PER_SAMPLE_B = 235
 RRD_PER_SAMPLE_B = 210
 
 
