@@ -249,9 +249,10 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
 
     def hand_on(i1: int) -> None:
         nonlocal written
-        i0, written = written, i1  # before the call: an interrupt after it must not log i0:i1 twice
-        if sink is not None:
-            sink(ep.chunk(i0, i1))
+        chunk = ep.chunk(written, i1) if sink is not None else None  # an interrupt here: handed on below
+        written = i1  # just before the call: an interrupt the sink defers to its end must not log them twice
+        if chunk is not None:
+            sink(chunk)
 
     try:
         while True:
