@@ -111,10 +111,10 @@ def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, no
 @dataclass
 class Plan:
     """What the compiled loop needs beyond the Episode: the kernel, and a scratch MjData the
-    disturbance table is computed on."""
+    disturbance table is computed on (None when there is no disturbance)."""
 
     kernel: Kernel
-    scratch: mujoco.MjData
+    scratch: mujoco.MjData | None
 
 
 def tabulable(ep: Episode) -> bool:
@@ -123,7 +123,8 @@ def tabulable(ep: Episode) -> bool:
                for d in ep.dist.items)
 
 
-def disturbance_table(ep: Episode, k0: int, k1: int, scratch: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+def disturbance_table(ep: Episode, k0: int, k1: int,
+                      scratch: mujoco.MjData | None) -> tuple[np.ndarray, np.ndarray]:
     """Every ``Disturbances.apply`` the Python loop would make in control periods k0 … k1 − 1,
     in its order (the same noise draws from the same generator), applied to ``scratch``:
     (physics steps, values). Built chunk by chunk, in order: an hour of noise stays small."""
@@ -144,7 +145,7 @@ def plan(ep: Episode, ctrl: Controller) -> Plan | None:
     kern = ctrl.kernel()
     if kern is None or not tabulable(ep) or not native.available():
         return None
-    return Plan(kern, mujoco.MjData(ep.model))
+    return Plan(kern, mujoco.MjData(ep.model) if ep.dist else None)  # no disturbance: no table to compute
 
 
 def stepper(ep: Episode, pl: Plan) -> Callable[[int], bool]:

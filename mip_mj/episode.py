@@ -60,7 +60,7 @@ class Episode:
         seeds = Seeds.from_seed(seed)
         self.scenario, self.sim = scenario, scenario.sim
         sim = self.sim
-        spec = model_spec(params, scenario.model_path() or MODEL_PATH)
+        spec = model_spec(params, scenario.model_path() or MODEL_PATH, keep_xml=keep_mjcf)  # no XML: faster
         spec.option.timestep = sim.timestep
         for actuator in spec.actuators:  # the model's motors saturate where the loop does
             actuator.ctrlrange = [-scenario.actuator.torque_limit, scenario.actuator.torque_limit]
@@ -203,15 +203,17 @@ class Episode:
         self.k = k + 1
         return True
 
-    def result(self) -> Trajectory:
+    def result(self, share: bool = False) -> Trajectory:
         """The valid part of the trajectory (``measured`` = the state where there is no noise);
-        of a streamed episode, only its :meth:`Trajectory.kept` fields."""
+        of a streamed episode, only its :meth:`Trajectory.kept` fields. ``share``: when every
+        sample is valid, the episode's own arrays, not a copy (for a caller that drops the
+        Episode, as :func:`simulate` does: a sweep episode saves ~1 ms)."""
         traj = self.traj
         if self.streamed:
             return traj.kept()
         if self.noise is None:
             traj.measured[: traj.n] = traj.state[: traj.n]  # the controller saw the true state
-        return traj.truncated()
+        return traj if share and traj.n == len(traj.t) else traj.truncated()
 
 
 def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
@@ -272,7 +274,7 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
         ep.end("interrupted", f"interrupted at t = {traj.t[max(traj.n - 1, 0)]:.3f} s")
         if traj.n > written:
             hand_on(traj.n)
-    return ep.result()
+    return ep.result(share=True)
 
 
 def python_stepper(ep: Episode, ctrl: controllers.Controller) -> Callable[[int], bool]:
