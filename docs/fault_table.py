@@ -46,7 +46,7 @@ class Case:
 def listing(d: Path) -> str:
     """What the command left in its folder (setup files excluded)."""
     skip = {"tiny.yaml", "faultplug.py", "imported", "hang", "die", "garbage.rrd", "cut.mcap", "flipped.mcap",
-            "empty.mcap", "adir",
+            "empty.mcap", "empty.yaml", "adir",
             "__pycache__", "good"}
     names = []
     for p in sorted(d.rglob("*")):
@@ -134,7 +134,8 @@ def cases() -> list[Case]:
              before=lambda d: (d / "empty.yaml").write_text("  \n")),
         Case("robot.model=/etc/passwd", [*RUN, "disturbance", "--set", "robot.model=/etc/passwd", "--out", "o"]),
         Case("sim.duration=1e7", [*RUN, "disturbance", "--set", "sim.duration=1e7", "--out", "o"]),
-        Case("sim.duration=1e5 (27 GB of logs before)", [*RUN, "disturbance", "--set", "sim.duration=1e5",
+        Case("sim.duration=1e5 (before: 27 GB of logs, without a word)",
+             [*RUN, "disturbance", "--set", "sim.duration=1e5",
                                                          "--out", "o"]),
         Case("timestep = control_period = 1e-300", [*RUN, "disturbance", "--set", "sim.timestep=1e-300", "--set",
                                                     "sim.control_period=1e-300", "--out", "o"]),
