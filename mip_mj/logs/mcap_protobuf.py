@@ -115,6 +115,12 @@ class FlatLayout:
         """Bytes of one message."""
         return sum(len(k) + 8 for k in self.keys)
 
+    @cached_property
+    def value_at(self) -> np.ndarray:
+        """Byte offset of each field's 8 bytes in a message (k,)."""
+        return np.concatenate([offset + np.arange(b - a) * (keys.shape[1] + 8) + keys.shape[1]
+                               for a, b, offset, keys in self.runs]).astype(np.int64)
+
     def _blocks(self, rows: np.ndarray):
         for a, b, offset, keys in self.runs:
             width = keys.shape[1] + 8

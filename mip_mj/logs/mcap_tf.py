@@ -56,6 +56,26 @@ def _stamps(stamp_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rows, mask
 
 
+def _ids(parent: str, child: str) -> bytes:
+    """Fields 2 and 3: the parent and child frame ids."""
+    p, c = parent.encode(), child.encode()
+    return b"\x12" + varint(len(p)) + p + b"\x1a" + varint(len(c)) + c
+
+
+def tails(frames: list[tuple[str, str]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What follows the Timestamp in each frame's (parent, child) messages, for
+    :func:`mip_mj.logs.mcap_layout.lay_out`: the bytes (frames, longest) with zero doubles,
+    each one's length, and where its 7 doubles (translation x, y, z, rotation x, y, z, w) go."""
+    ids = [_ids(parent, child) for parent, child in frames]
+    tail = _tail(np.zeros((1, 3)), np.zeros((1, 4)))[0]
+    out = np.zeros((len(ids), max(map(len, ids), default=0) + TAIL), np.uint8)
+    at = np.empty((len(ids), 7), np.int64)
+    for f, head in enumerate(ids):
+        out[f, :len(head) + TAIL] = np.concatenate([np.frombuffer(head, np.uint8), tail])
+        at[f] = len(head) + np.concatenate([2 + VECTOR3.value_at, 4 + VECTOR3.size + QUATERNION.value_at])
+    return out, np.array([len(h) + TAIL for h in ids], np.int64), at
+
+
 def encode_frames(stamp_ns: np.ndarray, frames: list[tuple[str, str, np.ndarray, np.ndarray]]
                   ) -> list[tuple[np.ndarray, np.ndarray]]:
     """For each frame (parent, child, ``translation`` (n, 3) m, ``rotation`` (n, 4) quaternion
@@ -64,8 +84,7 @@ def encode_frames(stamp_ns: np.ndarray, frames: list[tuple[str, str, np.ndarray,
     stamp, stamp_mask = _stamps(stamp_ns)
     n, out = len(stamp_ns), []
     for parent, child, translation, rotation in frames:
-        ids = (b"\x12" + varint(len(parent.encode())) + parent.encode()
-               + b"\x1a" + varint(len(child.encode())) + child.encode())
+        ids = _ids(parent, child)
         fixed = np.hstack([np.broadcast_to(np.frombuffer(ids, np.uint8), (n, len(ids))), _tail(translation, rotation)])
         out.append((np.hstack([stamp, fixed]), np.hstack([stamp_mask, np.ones(fixed.shape, bool)])))
     return out

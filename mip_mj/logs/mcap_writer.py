@@ -22,9 +22,8 @@ import zstandard
 from foxglove.messages import FrameTransform, SceneUpdate
 
 import mip_mj
-from mip_mj.logs import mcap_tf
 from mip_mj.logs.foxglove_scene import scene_update, shapes
-from mip_mj.logs.mcap_chunk import ZSTD_LEVEL, Batch, build
+from mip_mj.logs.mcap_chunk import ZSTD_LEVEL, ChunkLayout, message_record
 from mip_mj.logs.mcap_file import McapFile
 from mip_mj.logs.mcap_protobuf import FlatLayout, descriptor_set
 from mip_mj.logs.mcap_schema import field_doc, metadata_records, units_record
@@ -36,12 +35,11 @@ NUMERIC = (("/mip/state", "mip.State", "state"), ("/mip/control", "mip.Control",
            ("/mip/reference", "mip.Reference", "reference"), ("/mip/disturbance", "mip.Disturbance", "disturbance"))
 
 
-def _columns(chunk: Trajectory) -> dict[str, np.ndarray]:
-    """Every numeric channel's values (n, k), ``t`` first."""
-    t = chunk.t[:, None]
-    return {"state": np.hstack([t, chunk.state]), "reference": np.hstack([t, chunk.reference]),
-            "control": np.hstack([t, chunk.u, chunk.u_cmd, chunk.signals]),
-            "disturbance": np.hstack([t, chunk.disturbance])}
+def _columns(chunk: Trajectory, columns: list[str]) -> np.ndarray:
+    """The numeric channels' values side by side (n, fields), each channel ``t`` first."""
+    parts = {"state": [chunk.state], "reference": [chunk.reference], "control": [chunk.u, chunk.u_cmd, chunk.signals],
+             "disturbance": [chunk.disturbance]}
+    return np.hstack([a for column in columns for a in (chunk.t[:, None], *parts[column])])
 
 
 def frames(model: mujoco.MjModel, qpos: np.ndarray) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
@@ -91,6 +89,8 @@ class McapSink:
         self.tf_id = self.file.channel("/tf", "protobuf", self.file.schema(tf.name, tf.encoding, tf.data))
         self.scene_id = self.file.channel("/mip/scene", "protobuf", self.file.schema(scene.name, scene.encoding,
                                                                                       scene.data))
+        self.layout = ChunkLayout([(cid, layout) for cid, layout, _ in self.numeric], self.tf_id,
+                                  [(parent, child) for parent, child, _, _ in frames(model, traj.qpos[:0])])
         self.tf_count = self.scenes = 0  # messages so far on /tf and /mip/scene (their sequence numbers)
         self._write_metadata({**self.meta, "units": units_record(units)}, first=True)
         # created when the log opened: a given origin_ns gives the same bytes for the same run
@@ -105,19 +105,19 @@ class McapSink:
         ns = self.origin_ns + np.rint(chunk.t * 1e9).astype(np.int64)
         seq = chunk.start + np.arange(chunk.n)
         # the robot's shapes, again in every chunk: a seek or a cut log still has them
-        scene = np.frombuffer(scene_update(self.model, int(ns[0]), self.shapes).encode(), np.uint8)
-        head = [Batch(self.scene_id, ns[:1], np.array([self.scenes]), scene[None, :])]
+        scene = message_record(self.scene_id, self.scenes, int(ns[0]),
+                               scene_update(self.model, int(ns[0]), self.shapes).encode())
         self.scenes += 1
-        values = _columns(chunk)
-        rows = [Batch(cid, ns, seq, layout.encode(values[column])) for cid, layout, column in self.numeric]
-        poses = []
+        values = _columns(chunk, [column for _, _, column in self.numeric])
         first = -(-chunk.start // self.pose_every) * self.pose_every - chunk.start  # poses on the episode's grid
         at = np.arange(first, chunk.n, self.pose_every)
-        tf = mcap_tf.encode_frames(ns[at], frames(self.model, chunk.qpos[at])) if len(at) else []
-        for f, (tf_rows, mask) in enumerate(tf):  # sequence numbers in file order
-            poses.append(Batch(self.tf_id, ns[at], self.tf_count + len(tf) * np.arange(len(at)) + f, tf_rows, mask))
+        tf = frames(self.model, chunk.qpos[at])
+        poses = np.empty((len(at), len(tf), 7))
+        for f, (_parent, _child, translation, rotation) in enumerate(tf):
+            poses[:, f, :3], poses[:, f, 3:] = translation, rotation
+        self.file.chunk(self.layout.build(scene, self.scene_id, int(ns[0]), ns, seq, values, at, self.tf_count, poses,
+                                          self.zstd))
         self.tf_count += len(tf) * len(at)
-        self.file.chunk(build(head, rows, poses, self.zstd))
         self.stream.flush()  # hand the chunk to the OS: a kill loses nothing before this chunk's end
 
     def close(self, meta: dict[str, Any] | None = None) -> Path:
