@@ -11,13 +11,16 @@ indexes, where each record starts. Byte for byte what the numpy layout of issue 
 (tests/test_mcap_layout.py); numpy did it with ~30 ``hstack``s and masks per chunk.
 
 Integers and doubles are stored little-endian byte by byte (the records are not aligned).
-Standalone ``@njit(cache=True)``: numba keys its cache on this file, nothing inlines it.
+Standalone ``@njit(cache=True)``: numba keys its cache on this file and nothing elsewhere
+inlines it, so it needs no entry in ``numba_cache.SOURCES``; the folder is that module's.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from mip_mj import numba_cache  # noqa: F401  (before any @njit: the cache beside the compiled loop's)
 
 MESSAGE = 0x05  # the Message record's opcode
 HEADER_SIZE = 1 + 8 + 2 + 4 + 8 + 8  # opcode, record length, channel id, sequence, log and publish time
@@ -47,7 +50,7 @@ def _varint(out, at, value):
 
 
 @njit(cache=True)
-def _lay_out(out, head, row, row_channel_at, row_value_at, values, ns, seq,  # pragma: no cover - compiled
+def _lay_out(out, head, row, row_channel_at, row_value_at, values, ns, seq,
              pose_at, tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at, tf_values, row_offsets, tf_offsets):
     """Fill ``out`` (see :func:`lay_out`); ``values`` and ``tf_values`` are the doubles' bit patterns."""
     out[:len(head)] = head
