@@ -1,11 +1,12 @@
 """Writing an episode's MCAP log while it runs (the format: :mod:`mip_mj.logs.mcap`).
 
-Each sink call (one simulated second) becomes one MCAP chunk built with numpy
-(:mod:`mip_mj.logs.mcap_chunk`): the numeric channels as fixed-layout protobuf rows
-(:mod:`mip_mj.logs.mcap_protobuf`), ``/tf`` as ``foxglove.FrameTransform`` rows
-(:mod:`mip_mj.logs.mcap_tf`), one ``/mip/scene`` message encoded by foxglove-sdk. The
-per-message path (foxglove-sdk's ``Channel.log``, ~6 µs a message from Python) cost
-43 ms per simulated second here; this one about 3 ms (README, "Why the chunks are built by hand").
+Each sink call (one simulated second) becomes one MCAP chunk laid out by a compiled
+function (:mod:`mip_mj.logs.mcap_chunk`, :mod:`mip_mj.logs.mcap_layout`): the numeric
+channels as fixed-layout protobuf rows (:mod:`mip_mj.logs.mcap_protobuf`), ``/tf`` as
+``foxglove.FrameTransform`` messages (:mod:`mip_mj.logs.mcap_tf`), one ``/mip/scene``
+message encoded by foxglove-sdk. The per-message path (foxglove-sdk's ``Channel.log``, ~6 µs
+a message from Python) cost 43 ms per simulated second here; this one about 2.3 ms, zstd
+half of it (README, "Why the chunks are built by hand", "Performance").
 """
 
 
