@@ -68,7 +68,7 @@ def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 
             lap()
             compiled_loop.stepper(ep, pl)(ep.n_ctrl + 1)
             lap()
-            traj = ep.result()
+            traj = ep.result(share=True)  # as simulate() hands it over
             lap()
             evaluate(ep_sc, traj)
             lap()

@@ -60,7 +60,7 @@ class Episode:
         seeds = Seeds.from_seed(seed)
         self.scenario, self.sim = scenario, scenario.sim
         sim = self.sim
-        spec = model_spec(params, scenario.model_path() or MODEL_PATH, keep_xml=keep_mjcf)  # no XML: faster
+        spec = model_spec(params, scenario.model_path() or MODEL_PATH)
         spec.option.timestep = sim.timestep
         for actuator in spec.actuators:  # the model's motors saturate where the loop does
             actuator.ctrlrange = [-scenario.actuator.torque_limit, scenario.actuator.torque_limit]

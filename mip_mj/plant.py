@@ -38,35 +38,13 @@ def _parsed(path: str, mtime_ns: int, size: int) -> mujoco.MjSpec:
     return mujoco.MjSpec.from_file(path)
 
 
-@functools.lru_cache(maxsize=8)
-def _builtin_pixels(path: str, mtime_ns: int, size: int) -> tuple[tuple[int, bytes] | None, ...]:
-    """Per texture of the file, in order: (channels, pixels) of a builtin (generated) one as
-    MuJoCo compiles it, None for the others. A builtin's pixels depend on its own attributes only."""
-    spec = _parsed(path, mtime_ns, size)
-    model = spec.copy().compile()
-    ends = [*model.tex_adr[1:].tolist(), model.tex_data.size]
-    return tuple((int(model.tex_nchannel[i]), model.tex_data[model.tex_adr[i]:ends[i]].tobytes())
-                 if tex.builtin != mujoco.mjtBuiltin.mjBUILTIN_NONE else None
-                 for i, tex in enumerate(spec.textures))
-
-
-def model_spec(params: MipParams = NOMINAL, path: str | Path = MODEL_PATH, keep_xml: bool = True) -> mujoco.MjSpec:
-    """The robot's MjSpec with every Table 1 quantity (and I_y, g) set from ``params``.
-
-    ``keep_xml=False``: builtin textures (the floor's checker) are given as the pixels MuJoCo
-    generates for them, which compiles to the same model byte for byte (``mj_saveModel``) in
-    ~1 ms less (the generation is most of a compile), but ``to_xml()`` refuses such a spec:
-    for episodes whose MJCF is not written out (sweeps)."""
+def model_spec(params: MipParams = NOMINAL, path: str | Path = MODEL_PATH) -> mujoco.MjSpec:
+    """The robot's MjSpec with every Table 1 quantity (and I_y, g) set from ``params``."""
     # A copy of the parsed file: a sweep compiles one per episode, and parsing the XML costs
     # more than the copy; it compiles and writes (to_xml) exactly as a fresh parse.
     st = os.stat(path)
     version = (str(path), st.st_mtime_ns, st.st_size)
     spec = _parsed(*version).copy()
-    if not keep_xml:
-        for tex, pixels in zip(spec.textures, _builtin_pixels(*version), strict=True):
-            if pixels is not None:
-                tex.builtin = mujoco.mjtBuiltin.mjBUILTIN_NONE
-                tex.nchannel, tex.data = pixels
     p = params
     spec.option.gravity = [0.0, 0.0, -p.g]
 

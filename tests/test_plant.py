@@ -4,6 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from mip_mj import plant
 from mip_mj.fidelity import PULSE, growth_rate, pulse_response
 from mip_mj.linear import coefficients
 from mip_mj.params import NOMINAL
@@ -38,19 +39,16 @@ def _model_bytes(m):
 
 
 @pytest.mark.parametrize("seed", [0, 7])
-def test_a_spec_without_its_texture_generator_compiles_to_the_same_model(seed):
-    """With keep_xml=False model_spec gives the floor's generated texture as its pixels: the
-    compiled model is the same, byte for byte; only writing the spec back out is refused."""
+def test_a_spec_copied_from_the_shared_parse_is_a_fresh_parse(seed):
+    """model_spec copies one parse of the XML (a sweep compiles a model per episode): the copy
+    compiles and writes exactly as a spec parsed afresh, and the parameters still tell apart."""
     params = NOMINAL.randomized(seed)
-    spec = model_spec(params)
-    assert spec.to_xml() == model_spec(params).to_xml()
-    want = _model_bytes(spec.compile())
-    lean = model_spec(params, keep_xml=False)
-    assert lean.textures[0].builtin == mujoco.mjtBuiltin.mjBUILTIN_NONE  # the pixels, not the generator
-    assert _model_bytes(lean.compile()) == want
-    assert _model_bytes(model_spec(NOMINAL).compile()) != want  # the bytes do tell parameter sets apart
-    with pytest.raises(mujoco.FatalError, match="buffer textures"):
-        lean.to_xml()
+    plant._parsed.cache_clear()
+    fresh = model_spec(params)  # the first call parses the file
+    copied = model_spec(params)  # later ones copy that parse
+    assert copied.to_xml() == fresh.to_xml()
+    assert _model_bytes(copied.compile()) == _model_bytes(fresh.compile())
+    assert _model_bytes(model_spec(NOMINAL).compile()) != _model_bytes(fresh.compile())
 
 
 def test_robot_rests_on_its_wheels():
