@@ -13,15 +13,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from mip_mj import numba_cache  # noqa: F401  (before any @njit: where the cache lives)
+from mip_mj.numba_cache import cached_njit
 
 #: Law numbers understood by :func:`control`.
 STATE_FEEDBACK, UNIT_VECTOR_SMC, SURFACE_SMC, PID_CASCADE = range(4)
 
 
-@njit(cache=True, inline="always")
+@cached_njit(inline="always")
 def state_feedback(t, x, r, p, z, u, sig):
     """u = −K e = K (r − x) (eq. 45); p = K (2×6) row-major; sig = u."""
     for i in range(2):
@@ -32,7 +31,7 @@ def state_feedback(t, x, r, p, z, u, sig):
         sig[i] = acc
 
 
-@njit(cache=True, inline="always")
+@cached_njit(inline="always")
 def unit_vector_smc(t, x, r, p, z, u, sig):
     """u = −K e − γ(‖e‖) s/(‖s‖ + δ), s = 2BᵀP e (eqs. 33, 38, 39, 45).
 
@@ -54,7 +53,7 @@ def unit_vector_smc(t, x, r, p, z, u, sig):
     sig[4], sig[5], sig[6] = s1, s2, gamma
 
 
-@njit(cache=True, inline="always")
+@cached_njit(inline="always")
 def surface_smc(t, x, r, p, z, u, sig):
     """u = −(SB)⁻¹ (S A e + k s + η s/(‖s‖ + δ)) on [∫e_i, e] (see controllers/surface.py).
 
@@ -81,7 +80,7 @@ def surface_smc(t, x, r, p, z, u, sig):
     sig[0], sig[1], sig[2], sig[3], sig[4], sig[5] = s1, s2, ueq1, ueq2, sw1, sw2
 
 
-@njit(cache=True, inline="always")
+@cached_njit(inline="always")
 def pid_cascade(t, x, r, p, z, u, sig):
     """Cascade PID (controllers/pid.py); p = [k_px, k_dx, k_ix, k_pφ, k_dφ, k_pψ, k_dψ,
     max_tilt, dt]; z = [∫e_x]; sig = (φ_ref, ∫e_x, T̄, T1 − T2)."""
@@ -99,7 +98,7 @@ def pid_cascade(t, x, r, p, z, u, sig):
     sig[0], sig[1], sig[2], sig[3] = phi_ref, z[0], t_mean, t_diff
 
 
-@njit(cache=True, inline="always")
+@cached_njit(inline="always")
 def control(law, t, x, r, p, z, u, sig):
     """Run control law number ``law`` (:data:`STATE_FEEDBACK` ...)."""
     if law == STATE_FEEDBACK:

@@ -23,11 +23,11 @@ from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
-from numba import njit
 
 from mip_mj import native
 from mip_mj.controllers import Controller, kernels
 from mip_mj.controllers.base import Kernel
+from mip_mj.numba_cache import cached_njit
 from mip_mj.plant_kernel import read_state
 
 if TYPE_CHECKING:
@@ -42,7 +42,7 @@ MAX_TORQUE = 1e10  # = mip_mj.episode.MAX_TORQUE (MuJoCo's mjMAXVAL)
 RUNNING, LAST_SAMPLE, FALLEN, BAD_TORQUE, UNSTABLE = range(5)  # run_chunk's outcomes
 
 
-@njit(cache=True)
+@cached_njit()
 def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise, events, cur, delayed,
               limit_fall_half):
     """Control steps k0 … k1 − 1; returns (k, outcome). ``ptrs`` = (model, data) addresses;

@@ -4,9 +4,10 @@ compiled code is built from.
 numba keys a cached function on its own file only: ``run_chunk`` (``compiled_loop.py``)
 inlines the control laws (``controllers/kernels.py``) and the state read
 (``plant_kernel.py``), so a change there — an upgrade, an edit — would otherwise keep
-running the old machine code. Imported by those modules before their first ``@njit``.
-The folder is under ``$NUMBA_CACHE_DIR`` when set, else ``~/.cache/mip_mj`` (or
-``$XDG_CACHE_HOME/mip_mj``).
+running the old machine code. Those modules compile with :func:`cached_njit`, which points
+numba at this folder for their functions only (numba fixes a function's cache folder when it
+is decorated): a user's own ``@njit(cache=True)`` code keeps numba's default. The folder
+is under ``$NUMBA_CACHE_DIR`` when set, else ``~/.cache/mip_mj`` (or ``$XDG_CACHE_HOME/mip_mj``).
 """
 
 from __future__ import annotations
@@ -14,7 +15,9 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numba
 
@@ -43,4 +46,18 @@ def cache_dir() -> Path:
     return Path(root) / f"numba-{source_hash([_origin(m).read_bytes() for m in SOURCES])}"
 
 
-numba.config.CACHE_DIR = str(cache_dir())
+CACHE_DIR = str(cache_dir())
+
+
+def cached_njit(**options: Any) -> Callable[[Callable], Any]:
+    """``numba.njit(cache=True, **options)`` with its cache in :data:`CACHE_DIR`."""
+
+    def decorate(fn: Callable) -> Any:
+        previous = numba.config.CACHE_DIR
+        numba.config.CACHE_DIR = CACHE_DIR
+        try:
+            return numba.njit(cache=True, **options)(fn)
+        finally:
+            numba.config.CACHE_DIR = previous
+
+    return decorate

@@ -8,12 +8,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
-from mip_mj import numba_cache  # noqa: F401  (before any @njit: where the cache lives)
+from mip_mj.numba_cache import cached_njit
 
 
-@njit(cache=True, inline="always")
+@cached_njit(inline="always")
 def read_state(qpos, qvel, out):
     """Write the paper state of the free-jointed chassis (qpos[0:7], qvel[0:6]) into ``out``."""
     px, py, qw, qx, qy, qz = qpos[0], qpos[1], qpos[3], qpos[4], qpos[5], qpos[6]

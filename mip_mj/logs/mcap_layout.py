@@ -11,30 +11,29 @@ indexes, where each record starts. Byte for byte what the numpy layout of issue 
 (tests/test_mcap_layout.py); numpy did it with ~30 ``hstack``s and masks per chunk.
 
 Integers and doubles are stored little-endian byte by byte (the records are not aligned).
-Standalone ``@njit(cache=True)``: numba keys its cache on this file and nothing elsewhere
-inlines it, so it needs no entry in ``numba_cache.SOURCES``; the folder is that module's.
+Its functions stand alone (``cached_njit``): numba keys their cache on this file and nothing
+elsewhere inlines them, so it needs no entry in ``numba_cache.SOURCES``.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from mip_mj import numba_cache  # noqa: F401  (before any @njit: the cache beside the compiled loop's)
+from mip_mj.numba_cache import cached_njit
 
 MESSAGE = 0x05  # the Message record's opcode
 HEADER_SIZE = 1 + 8 + 2 + 4 + 8 + 8  # opcode, record length, channel id, sequence, log and publish time
 PREFIX = 9  # opcode + record length
 
 
-@njit(cache=True)
+@cached_njit()
 def _put(out, at, value, nbytes):
     """``value`` (uint64) as ``nbytes`` little-endian bytes at ``out[at]``."""
     for b in range(nbytes):
         out[at + b] = (value >> np.uint64(8 * b)) & np.uint64(0xFF)
 
 
-@njit(cache=True)
+@cached_njit()
 def _varint(out, at, value):
     """``value`` (uint64) as a protobuf varint at ``out[at]``; returns the bytes written."""
     n = 0
@@ -49,7 +48,7 @@ def _varint(out, at, value):
             return n + 1
 
 
-@njit(cache=True)
+@cached_njit()
 def _lay_out(out, head, row, row_channel_at, row_value_at, values, ns, seq,
              pose_at, tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at, tf_values, row_offsets, tf_offsets):
     """Fill ``out`` (see :func:`lay_out`); ``values`` and ``tf_values`` are the doubles' bit patterns."""
