@@ -6,7 +6,6 @@ makes float64: /tf index times off by up to 128 ns at today's epoch)."""
 
 from __future__ import annotations
 
-import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,8 +81,8 @@ def build(head: list[Batch], rows: list[Batch], extra: list[Batch], compressor) 
         pieces.append(sample.data)
     records = b"".join(pieces)
     all_times = np.concatenate([b.log_time for b in (*head, *rows, *extra)]).astype(np.int64)
-    chunk = Chunk(data=compressor.compress(records), uncompressed_size=len(records),
-                  uncompressed_crc=zlib.crc32(records), start_time=int(all_times.min()), end_time=int(all_times.max()))
+    chunk = Chunk(np.frombuffer(records, np.uint8), start_time=int(all_times.min()), end_time=int(all_times.max()))
+    chunk.compress(compressor)
     # where each message landed: after the head, its sample's rows, and every extra block before it
     extra_before = np.concatenate([[0], np.cumsum(extra_bytes)])[np.searchsorted(at, np.arange(n), side="left")]
     row_start = len(head_bytes) + np.arange(n) * row_size + extra_before

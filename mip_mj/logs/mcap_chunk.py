@@ -3,7 +3,7 @@
 A :class:`ChunkLayout` holds what is fixed for a sink (its numeric channels' record
 template, its /tf frames); :meth:`ChunkLayout.build` lays one chunk's records out (every
 Message record back to back, in log-time order) with the compiled
-:func:`mip_mj.logs.mcap_layout.lay_out`, compresses them, and gives the Message Index record
+:func:`mip_mj.logs.mcap_layout.lay_out` and gives the Message Index record
 of every channel (log time, offset in the uncompressed records) — the spec's layout,
 without a Python call per message.
 """
@@ -31,15 +31,25 @@ ZSTD_LEVEL = 1  # level 3: files 2 % smaller for 1.3-2x the compression time (me
 
 @dataclass
 class Chunk:
-    """A chunk ready to write: its compressed records and what its indexes need."""
+    """A chunk laid out (:meth:`ChunkLayout.build`), then compressed (:meth:`compress`, which
+    releases the GIL: a sink may run it on another thread) and written."""
 
-    data: bytes  # compressed records
-    uncompressed_size: int
-    uncompressed_crc: int
+    records: np.ndarray  # the uncompressed records (uint8)
     start_time: int  # ns, first and last log time
     end_time: int
     message_indexes: dict[int, bytes] = field(default_factory=dict)  # channel id → its Message Index record
     counts: dict[int, int] = field(default_factory=dict)  # channel id → messages
+    data: bytes = b""  # compressed records (:meth:`compress`)
+    uncompressed_crc: int = 0
+
+    @property
+    def uncompressed_size(self) -> int:
+        return len(self.records)
+
+    def compress(self, compressor: zstandard.ZstdCompressor) -> Chunk:
+        """Compress the records and take their CRC-32 (both C calls that release the GIL)."""
+        self.data, self.uncompressed_crc = compressor.compress(self.records.data), zlib.crc32(self.records.data)
+        return self
 
     def record(self) -> bytes:
         """The Chunk record (opcode, length, fields, compressed records)."""
@@ -75,19 +85,17 @@ class ChunkLayout:
         self.tails, self.tail_len, self.tail_value_at = mcap_tf.tails(frames)
 
     def build(self, head: bytes, head_channel: int, head_time: int, ns: np.ndarray, seq: np.ndarray,
-              values: np.ndarray, pose_at: np.ndarray, tf_seq0: int, tf_values: np.ndarray,
-              compressor: zstandard.ZstdCompressor) -> Chunk:
+              values: np.ndarray, pose_at: np.ndarray, tf_seq0: int, tf_values: np.ndarray) -> Chunk:
         """The chunk of: ``head`` (one Message record of ``head_channel`` at ``head_time`` ns, at
         or before ``ns[0]``), then per sample (log time ``ns`` (n,) int ns, sequence ``seq``) the
         numeric channels' messages of ``values`` (n, every channel's fields in order), then at
         samples ``pose_at`` the /tf messages of ``tf_values`` (poses, frames, 7: translation m,
-        rotation x, y, z, w), their sequence numbers from ``tf_seq0``."""
+        rotation x, y, z, w), their sequence numbers from ``tf_seq0``. Not compressed yet
+        (:meth:`Chunk.compress`)."""
         records, row_at, tf_at = mcap_layout.lay_out(
             np.frombuffer(head, np.uint8), self.row, self.channel_at, self.value_at, values, ns, seq, pose_at,
             self.tf_channel, tf_seq0, self.tails, self.tail_len, self.tail_value_at, tf_values)
-        data = records.data
-        chunk = Chunk(data=compressor.compress(data), uncompressed_size=len(records), uncompressed_crc=zlib.crc32(data),
-                      start_time=min(head_time, int(ns[0])), end_time=max(head_time, int(ns[-1])))
+        chunk = Chunk(records, start_time=min(head_time, int(ns[0])), end_time=max(head_time, int(ns[-1])))
         _add(chunk, head_channel, np.array([head_time]), np.zeros(1, np.int64))
         for c, cid in enumerate(self.channels):
             _add(chunk, cid, ns, row_at[:, c])

@@ -100,7 +100,9 @@ class McapSink:
         self.stream.flush()
 
     def __call__(self, chunk: Trajectory) -> None:
-        """Log the samples of ``chunk`` (:meth:`Trajectory.piece`) as one chunk and flush it to disk."""
+        """Log the samples of ``chunk`` (:meth:`Trajectory.piece`) as one chunk and flush it to
+        disk. Laying out and compressing the records release the GIL (a run logs on a thread
+        of its own while the compiled loop runs: :class:`mip_mj.logged_episode.LogThread`)."""
         if chunk.n == 0:
             return
         ns = self.origin_ns + np.rint(chunk.t * 1e9).astype(np.int64)
@@ -116,9 +118,9 @@ class McapSink:
         poses = np.empty((len(at), len(tf), 7))
         for f, (_parent, _child, translation, rotation) in enumerate(tf):
             poses[:, f, :3], poses[:, f, 3:] = translation, rotation
-        self.file.chunk(self.layout.build(scene, self.scene_id, int(ns[0]), ns, seq, values, at, self.tf_count, poses,
-                                          self.zstd))
+        built = self.layout.build(scene, self.scene_id, int(ns[0]), ns, seq, values, at, self.tf_count, poses)
         self.tf_count += len(tf) * len(at)
+        self.file.chunk(built.compress(self.zstd))
         self.stream.flush()  # hand the chunk to the OS: a kill loses nothing before this chunk's end
 
     def close(self, meta: dict[str, Any] | None = None) -> Path:

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -36,6 +37,22 @@ COLLISION_GROUP = 3  # collision-only geoms (the narrow tyres) are not drawn
 #: Samples held before they are sent: each send of an entity costs ~0.3 ms and ~1.4 KiB of
 #: schema, which per 1 s chunk at 1 kHz was ~20 B a sample; 10 s of samples is ~3 MB held.
 BATCH = 10_000
+
+
+class SimTime:
+    """The ``sim_time`` timeline of a send (Rerun's ``TimeColumnLike``): times ``t`` [s] as
+    durations rounded to the nanosecond. ``rr.TimeColumn(duration=t)`` truncates instead (1 ms
+    became 999,999 ns) and converts through a per-element path that cost ~0.4 ms per 10,000
+    samples here, about 40 % of a send."""
+
+    def __init__(self, t: np.ndarray | list[float]) -> None:
+        self.ns = np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+
+    def timeline_name(self) -> str:
+        return "sim_time"
+
+    def as_arrow_array(self) -> pa.Array:
+        return pa.array(self.ns, pa.int64()).view(pa.duration("ns"))
 
 
 class RerunSink:
@@ -69,43 +86,46 @@ class RerunSink:
                                 model.body_pos[b].copy()))
             _geoms(rec, model, b, self.wheels[-1][0])
         self.declared: set[str] = set()
-        self.held: list[Trajectory] = []  # chunks taken, not yet sent
+        self.poses: list[tuple[np.ndarray, np.ndarray]] = []  # (times, qpos) taken, not yet sent
+        self.held: dict[Entity, list[tuple[np.ndarray, np.ndarray]]] = {}  # the series' points, not yet sent
         self.n_held = 0
 
     def __call__(self, chunk: Trajectory) -> None:
-        """Take the samples of ``chunk``; they are sent once :data:`BATCH` samples are held."""
-        self.held.append(chunk.truncated())  # a copy: a streamed episode reuses the chunk's rows
+        """Take the poses and the series' points of ``chunk`` (copies: a streamed episode reuses
+        its rows); they are sent once :data:`BATCH` samples are held."""
+        first = -(-chunk.start // self.pose_every) * self.pose_every - chunk.start  # on the episode's grid
+        idx = np.arange(first, chunk.n, self.pose_every)
+        if len(idx):
+            self.poses.append((chunk.t[idx], chunk.qpos[idx]))
+        for e, t, v in self.series.push(chunk):
+            self.held.setdefault(e, []).append((t, v))
         self.n_held += chunk.n
         if self.n_held >= BATCH:
             self._send_held()
 
     def _send_held(self) -> None:
-        """The samples held: poses on the episode's grid, the series where they change."""
-        if not self.held:
-            return
-        chunk = Trajectory.concatenate(self.held)
-        self.held, self.n_held = [], 0
-        rec, n = self.rec, chunk.n
-        first = -(-chunk.start // self.pose_every) * self.pose_every - chunk.start
-        idx = np.arange(first, n, self.pose_every)
-        if len(idx):
-            times = rr.TimeColumn("sim_time", duration=chunk.t[idx])
-            q = chunk.qpos[idx]
+        """The poses and the series' points held, one send per entity."""
+        rec = self.rec
+        if self.poses:
+            t, q = (np.concatenate(a) for a in zip(*self.poses, strict=True))
+            times = SimTime(t)
             rec.send_columns("/world/chassis", indexes=[times], columns=rr.Transform3D.columns(
                 translation=q[:, 0:3], quaternion=q[:, [4, 5, 6, 3]]))
             for path, adr, offset in self.wheels:
-                th, z = q[:, adr], np.zeros(len(idx))
+                th, z = q[:, adr], np.zeros(len(t))
                 rec.send_columns(path, indexes=[times], columns=rr.Transform3D.columns(
-                    translation=np.repeat(offset[None, :], len(idx), axis=0),
+                    translation=np.repeat(offset[None, :], len(t), axis=0),
                     quaternion=np.column_stack([z, np.sin(th / 2), z, np.cos(th / 2)])))
-        self._send(self.series.push(chunk), rec)
+        self._send([(e, np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+                    for e, parts in self.held.items()], rec)
+        self.poses, self.held, self.n_held = [], {}, 0
 
     def _send(self, points: list[tuple[Entity, np.ndarray, np.ndarray]], rec: rr.RecordingStream) -> None:
         for e, t, v in points:
             if e.path not in self.declared:  # its legend entries, once
                 rec.log(e.path, rr.SeriesLines(names=list(e.names)), static=True)
                 self.declared.add(e.path)
-            rec.send_columns(e.path, indexes=[rr.TimeColumn("sim_time", duration=t)],
+            rec.send_columns(e.path, indexes=[SimTime(t)],
                              columns=rr.Scalars.columns(scalars=v))
 
     def close(self) -> Path:
@@ -184,7 +204,7 @@ def _mark_windows(rec: rr.RecordingStream, views: list[UnitView], windows: list[
             path = f"{v.path}/disturbance_{k}"
             rec.log(path, rr.SeriesLines(names=[f"disturbance: {w.label}"], colors=[[150, 150, 150]], widths=[6.0]),
                     static=True)
-            rec.send_columns(path, indexes=[rr.TimeColumn("sim_time", duration=[w.start, end])],
+            rec.send_columns(path, indexes=[SimTime([w.start, end])],
                              columns=rr.Scalars.columns(scalars=[y, y]))
         for t, edge in ((w.start, "starts"), (end, "ends")):
             rec.set_time("sim_time", duration=t)

@@ -17,6 +17,7 @@ and the one before that change are sent then (:class:`SeriesStream`).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,36 +71,54 @@ class ChangePoints:
     """Of a stream of samples of k columns, pushed chunk by chunk, the samples to keep: the
     first, the last, every one where a value differs from the sample before, and the sample
     before each of those. A chunk's last sample is decided with the next chunk (or
-    :meth:`finish`), so what is kept does not depend on where the chunks are cut."""
+    :meth:`finish`), so what is kept does not depend on where the chunks are cut.
 
-    def __init__(self) -> None:
+    The columns may form groups (``starts``: each group's first column; groups are
+    contiguous), each kept on its own: a group's sample is kept where any of its columns
+    changes. One stream serves every stepwise entity of a recording at once."""
+
+    def __init__(self, starts: tuple[int, ...] = (0,)) -> None:
+        self.starts = np.array(starts, dtype=np.intp)
         self.last_t = 0.0
         self.last_v: np.ndarray | None = None  # the last sample pushed, (k,)
-        self.last_kept = False  # whether it has been kept already
+        self.last_kept = np.zeros(len(starts), dtype=bool)  # per group: whether it has been kept already
 
-    def push(self, t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Samples at times ``t`` (m,) with values ``v`` (m, k): the (times, rows) kept, possibly
-        with the previous chunk's last sample first."""
+    def mask(self, t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Samples at times ``t`` (m,) with values ``v`` (m, k): (times, rows, keep), the
+        previous chunk's last sample possibly first, ``keep`` (rows, groups) what each group keeps."""
         if len(t) == 0:
-            return t, v
+            return t, v, np.zeros((0, len(self.starts)), dtype=bool)
         first = self.last_v is None
         if not first:
             t = np.concatenate([[self.last_t], t])
             v = np.vstack([self.last_v, v])
-        change = np.any(v[1:] != v[:-1], axis=1)  # row i + 1 differs from row i (NaN always does)
-        keep = np.zeros(len(t), dtype=bool)
+        # row i + 1 differs from row i in a column of the group (NaN always does)
+        change = np.logical_or.reduceat(v[1:] != v[:-1], self.starts, axis=1) if len(t) > 1 else \
+            np.zeros((0, len(self.starts)), dtype=bool)
+        keep = np.zeros((len(t), len(self.starts)), dtype=bool)
         keep[1:] |= change
         keep[:-1] |= change
-        keep[0] = True if first else keep[0] and not self.last_kept
-        self.last_t, self.last_v, self.last_kept = float(t[-1]), v[-1].copy(), bool(keep[-1])
-        return t[keep], v[keep]
+        keep[0] = True if first else keep[0] & ~self.last_kept
+        self.last_t, self.last_v, self.last_kept = float(t[-1]), v[-1].copy(), keep[-1].copy()
+        return t, v, keep
+
+    def push(self, t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One group: the (times, rows) kept of samples ``t``, ``v`` (see :meth:`mask`)."""
+        t, v, keep = self.mask(t, v)
+        return t[keep[:, 0]], v[keep[:, 0]]
 
     def finish(self) -> tuple[np.ndarray, np.ndarray]:
-        """The last sample when it has not been kept yet."""
-        if self.last_v is None or self.last_kept:
-            return np.zeros(0), np.zeros((0, 0 if self.last_v is None else len(self.last_v)))
-        self.last_kept = True
-        return np.array([self.last_t]), self.last_v[None, :]
+        """One group: the last sample when it has not been kept yet."""
+        t, v, keep = self.finish_mask()
+        return t[keep[:, 0]], v[keep[:, 0]]
+
+    def finish_mask(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The last sample (times (1,), rows (1, k)) and which groups have not kept it yet."""
+        if self.last_v is None:
+            return np.zeros(0), np.zeros((0, 0)), np.zeros((0, len(self.starts)), dtype=bool)
+        keep = ~self.last_kept[None, :]
+        self.last_kept[:] = True
+        return np.array([self.last_t]), self.last_v[None, :], keep
 
 
 @dataclass
@@ -136,27 +155,59 @@ class UnitView:
 
 class SeriesStream:
     """The entities of one episode, chunk by chunk: what to send of each (:meth:`push`,
-    :meth:`finish`) and, at the end, the views with their data ranges (:meth:`views`)."""
+    :meth:`finish`) and, at the end, the views with their data ranges (:meth:`views`).
+    Every entity's columns are taken from a chunk as one block, and the ranges and change
+    points of all of them are found in a few array operations per chunk."""
 
     def __init__(self, signal_names: tuple[str, ...]) -> None:
         self.entities = entities(signal_names)
-        self.points = [ChangePoints() if e.stepwise else None for e in self.entities]
+        sources = [src for e in self.entities for src in e.sources]
+        self.fields = tuple(dict.fromkeys(f for f, _ in sources))  # the Trajectory arrays read, in order
+        width = {f: 1 + max(i for g, i in sources if g == f) for f in self.fields}
+        base = dict(zip(self.fields, np.cumsum([0, *[width[f] for f in self.fields]]).tolist(), strict=False))
+        self.columns = np.array([base[f] + i for f, i in sources], dtype=np.intp)  # into the fields side by side
+        self.widths = [width[f] for f in self.fields]
+        at = np.cumsum([0, *[len(e.sources) for e in self.entities]]).tolist()
+        self.cols = [slice(a, b) for a, b in itertools.pairwise(at)]  # each entity's columns of the block
+        stepwise = [j for j, e in enumerate(self.entities) if e.stepwise]
+        self.step_cols = np.concatenate([np.arange(at[j], at[j + 1]) for j in stepwise]).astype(np.intp) \
+            if stepwise else np.zeros(0, np.intp)
+        starts = np.cumsum([0, *[len(self.entities[j].sources) for j in stepwise]]).tolist()
+        self.group = {j: (g, slice(starts[g], starts[g + 1])) for g, j in enumerate(stepwise)}
+        self.points = ChangePoints(tuple(starts[:-1]))
         self.active = [e.always for e in self.entities]
         self.withheld: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in self.entities]
-        self.lo = [np.full(len(e.names), np.inf) for e in self.entities]
-        self.hi = [np.full(len(e.names), -np.inf) for e in self.entities]
+        self.lo, self.hi = np.full(len(sources), np.inf), np.full(len(sources), -np.inf)
+
+    def block(self, chunk: Trajectory) -> np.ndarray:
+        """Every entity's columns of ``chunk``'s samples, side by side (n, columns)."""
+        n = chunk.n
+        parts = [getattr(chunk, f)[:n, :w] for f, w in zip(self.fields, self.widths, strict=True)]
+        return np.hstack(parts)[:, self.columns]
 
     def push(self, chunk: Trajectory) -> list[tuple[Entity, np.ndarray, np.ndarray]]:
-        """(entity, times [s], values (m, k)) to send for ``chunk``, active entities only."""
-        out, t = [], chunk.t[: chunk.n]
-        for j, e in enumerate(self.entities):
-            block = np.column_stack([getattr(chunk, f)[: chunk.n, i] for f, i in e.sources])
+        """(entity, times [s], values (m, k)) to send for ``chunk``, active entities only (new
+        arrays: none is a view of the chunk)."""
+        t, block = chunk.t[: chunk.n].copy(), self.block(chunk)
+        if np.isfinite(block).all():  # the ranges: of the finite values
+            lo, hi = block.min(axis=0, initial=np.inf), block.max(axis=0, initial=-np.inf)
+        else:
             finite = np.isfinite(block)
-            self.lo[j] = np.minimum(self.lo[j], np.where(finite, block, np.inf).min(axis=0, initial=np.inf))
-            self.hi[j] = np.maximum(self.hi[j], np.where(finite, block, -np.inf).max(axis=0, initial=-np.inf))
-            tk, vk = self.points[j].push(t, block) if e.stepwise else (t, block)
+            lo = np.where(finite, block, np.inf).min(axis=0, initial=np.inf)
+            hi = np.where(finite, block, -np.inf).max(axis=0, initial=-np.inf)
+        self.lo, self.hi = np.minimum(self.lo, lo), np.maximum(self.hi, hi)
+        ts, vs, keep = self.points.mask(t, block[:, self.step_cols])
+        nonzero = np.any(block != 0, axis=0)
+        out = []
+        for j, e in enumerate(self.entities):
+            if e.stepwise:
+                g, cols = self.group[j]
+                rows = keep[:, g]
+                tk, vk = ts[rows], vs[rows][:, cols]
+            else:
+                tk, vk = t, block[:, self.cols[j]]
             if not self.active[j]:
-                if not np.any(block != 0):
+                if not nonzero[self.cols[j]].any():
                     if len(tk):
                         self.withheld[j].append((tk, vk))
                     continue
@@ -170,21 +221,23 @@ class SeriesStream:
 
     def finish(self) -> list[tuple[Entity, np.ndarray, np.ndarray]]:
         """The last samples not sent yet, active entities only."""
+        t, v, keep = self.points.finish_mask()
         out = []
-        for e, a, points in zip(self.entities, self.active, self.points, strict=True):
-            if a and points is not None:
-                t, v = points.finish()
-                if len(t):
-                    out.append((e, t, v))
+        for j, e in enumerate(self.entities):
+            if self.active[j] and e.stepwise and len(t):
+                g, cols = self.group[j]
+                if keep[0, g]:
+                    out.append((e, t, v[:, cols]))
         return out
 
     def views(self) -> list[UnitView]:
         """The views with at least one active entity, with the range of their active columns."""
         out: dict[str, UnitView] = {}
-        for e, a, lo, hi in zip(self.entities, self.active, self.lo, self.hi, strict=True):
-            if not a:
+        for j, e in enumerate(self.entities):
+            if not self.active[j]:
                 continue
             v = out.setdefault(e.view, UnitView(e.view, TITLES[e.view], []))
             v.names += e.names
+            lo, hi = self.lo[self.cols[j]], self.hi[self.cols[j]]
             v.lo, v.hi = min(v.lo, float(lo.min(initial=np.inf))), max(v.hi, float(hi.max(initial=-np.inf)))
         return list(out.values())
