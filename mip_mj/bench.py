@@ -1,7 +1,7 @@
 """``python -m mip_mj.bench [--json] [--quick] [--sweep-1000]``: what the hot path costs, on this machine, in one run.
 
 All figures come from the same compiled Table 1 model: a bare ``mj_step`` loop (and the
-same physics along a closed-loop episode, replayed open loop); the closed loop of each
+physics of a closed-loop episode alone: its torques replayed open loop, compiled); the closed loop of each
 controller with logging off, on the compiled loop and on the Python loop; whole
 ``mip_mj.run``s of the disturbance scenario with MCAP + Rerun on (start-up excluded by
 subtracting a 5 s run from a 60 s run); a sweep worker's episodes per simulated step, with
@@ -27,14 +27,14 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mip_mj import compiled_loop, controllers
+from mip_mj import bench_replay, compiled_loop, controllers
 from mip_mj.bench_sweep import sweep_1000, sweep_costs, sweep_lines
 from mip_mj.bench_timing import BareStep, best_of, command_wall_s, cpu_name, first_run_s, paired
-from mip_mj.episode import make_controller, simulate
+from mip_mj.episode import episode_params, make_controller, simulate
 from mip_mj.exit_codes import Exit, command
 from mip_mj.linear import simulate_linear, state_space
 from mip_mj.logged_episode import run_logged
-from mip_mj.plant import MODEL_PATH, StateMap, compile_model
+from mip_mj.plant import MODEL_PATH
 from mip_mj.scenario import load
 
 DISTURBANCE, NOMINAL = "disturbance", "nominal"  # shipped scenarios
@@ -68,19 +68,12 @@ def closed_loop(name: str, duration: float, bare: BareStep, python: bool = False
 
 def replay(duration: float, bare: BareStep) -> dict[str, float]:
     """Per ``mj_step`` along the h2smc ``nominal.yaml`` episode, its torques replayed open
-    loop from Python: the physics the closed loop pays for, with no controller."""
+    loop in compiled code (:mod:`mip_mj.bench_replay`): the physics the closed loop pays for,
+    with no controller and no bookkeeping."""
     sc = load(NOMINAL, [f"sim.duration={duration}"])
-    u = simulate(sc).u
-    m = compile_model()
-    d = mujoco.MjData(m)
-
-    def loop() -> None:
-        StateMap(m).write(d, np.array([0, 0, 0, 0, sc.initial.phi, 0]))
-        for k in range(len(u) - 1):
-            d.ctrl[:] = u[k]
-            mujoco.mj_step(m, d)
-
-    return figure(*paired(loop, bare), len(u) - 1)
+    params = episode_params(sc, sc.seed)
+    traj = simulate(sc, params)
+    return figure(*paired(lambda: bench_replay.replay(sc, params, sc.seed, traj)[0], bare), traj.n - 1)
 
 
 def whole_run(long: float, short: float, logs: bool, bare: BareStep) -> dict[str, float]:
@@ -135,7 +128,7 @@ def table(r: dict[str, Any]) -> str:
              f"{'bare mj_step, Python loop':58s} {b:9.2f} {1e6 / b:10.0f} {1.0:7.2f}",
              f"{'bare mj_step(m, d, n)':58s} {r['bare']['nstep_us']:9.2f} {1e6 / r['bare']['nstep_us']:10.0f} "
              f"{r['bare']['nstep_us'] / b:7.2f}"]
-    rows = [("mj_step along the h2smc episode, replayed open loop", r["replay"])]
+    rows = [("h2smc episode's physics alone (replayed open loop, compiled)", r["replay"])]
     for n, v in r["closed_loop"].items():
         rows += [(f"closed loop, {n} (nominal.yaml), logs off, compiled", v),
                  (f"closed loop, {n} (nominal.yaml), logs off, Python", r["closed_loop_python"][n])]

@@ -19,9 +19,9 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-from mip_mj import compiled_loop
+from mip_mj import bench_replay, compiled_loop
 from mip_mj.bench_timing import BareStep, best_of
-from mip_mj.episode import Episode, make_controller
+from mip_mj.episode import Episode, make_controller, simulate
 from mip_mj.outcome import evaluate
 from mip_mj.plant import model_spec
 from mip_mj.scenario import Scenario, Sweep, load
@@ -96,6 +96,17 @@ def worker_rounds(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 
     return best, min(bare_us, bare.loop_us()), rows
 
 
+def physics_s(sc: Scenario, seeds: list[int], repeat: int = 3) -> list[float]:
+    """Per episode of ``seeds``: the fastest wall time of its physics alone, s (its torques and
+    disturbances replayed open loop, compiled: :mod:`mip_mj.bench_replay`)."""
+    out = []
+    for seed in seeds:
+        ep_sc, params = episode_scenario(sc, sc.sweep or Sweep(), seed, None)
+        traj = simulate(ep_sc, params, seed=seed, controller=task.designed(ep_sc))
+        out.append(min(bench_replay.replay(ep_sc, params, seed, traj)[0] for _ in range(repeat)))
+    return out
+
+
 def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
     """Issue 14's figure: one worker's round of ``n`` robustness.yaml episodes, per simulated
     step and against bare, with its parts (s per episode; ``controller_design_s`` is per round)."""
@@ -112,12 +123,14 @@ def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
     with ProcessPoolExecutor(max_workers=2) as pool:
         list(pool.map(_noop, range(2)))
     worker_start_s = time.perf_counter() - t
+    physics_us = sum(physics_s(sc, seeds)) / n / steps * 1e6
     us = per_episode / steps * 1e6
-    bare_us = min(bare_us, parts["bare_us"])  # the fastest bare of the run, for both ratios
+    bare_us = min(bare_us, parts["bare_us"])  # the fastest bare of the run, for every ratio
     return {"episodes_per_s": 1.0 / per_episode, "episode_s": per_episode, "episodes": n,
             "simulated_s": sc.sim.duration, "controller_design_s": design_s, "worker_start_s": worker_start_s,
             "parts_s": parts, "us_per_step": us, "bare_us": bare_us, "ratio_to_bare": us / bare_us,
-            "loop_ratio_to_bare": parts["loop"] / steps * 1e6 / bare_us}
+            "loop_ratio_to_bare": parts["loop"] / steps * 1e6 / bare_us, "physics_us": physics_us,
+            "physics_ratio_to_bare": physics_us / bare_us, "ratio_to_physics": us / physics_us}
 
 
 def sweep_1000(workers: int = 2, n: int = 1000) -> dict[str, float]:
@@ -141,6 +154,8 @@ def sweep_lines(s: dict[str, Any]) -> list[str]:
     lines = [f"sweep: {s['episodes_per_s']:.2f} episodes/s on one worker ({s['episode_s']:.4f} s for "
              f"{s['simulated_s']:.0f} s simulated, {s['episodes']} episodes; loop alone "
              f"{s['loop_ratio_to_bare']:.3f}× bare)",
+             f"  the same episodes' physics alone (replayed open loop, compiled): {s['physics_us']:.2f} µs/step, "
+             f"{s['physics_ratio_to_bare']:.3f}× bare; the sweep is {s['ratio_to_physics']:.3f}× its own physics",
              f"  per episode, ms: draw {ms['draw']:.2f}, set-up {ms['episode_setup']:.2f} (of which model "
              f"compile {ms['model_compile']:.2f}), disturbance table {ms['disturbance_table']:.2f}, "
              f"loop {ms['loop']:.1f}, result {ms['result']:.2f}, metrics {ms['metrics']:.2f}, "

@@ -138,7 +138,8 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
     meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
             "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
                     "source": sc.source}}
-    mcap = mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every) if ".mcap" in files else None
+    mcap = (mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every,
+                              compression=sc.logging.mcap_compression) if ".mcap" in files else None)
     rrd = (rerun_log.RerunSink(files[".rrd"], pose_every, disturbance_windows(sc.disturbances, sc.sim.duration))
            if ".rrd" in files else None)
     sinks = Sinks([s for s in (mcap, rrd) if s is not None])

@@ -150,5 +150,5 @@ class NumpySink(McapSink):
         for f, (tf_rows, mask) in enumerate(tf):
             poses.append(Batch(self.tf_id, ns[at], self.tf_count + len(tf) * np.arange(len(at)) + f, tf_rows, mask))
         self.tf_count += len(tf) * len(at)
-        self.file.chunk(build(head, rows, poses, self.zstd))
+        self.file.chunk(build(head, rows, poses, self.compressor))
         self.stream.flush()

@@ -2,6 +2,8 @@
 readers) and against what was simulated: flat protobuf rows, varints, FrameTransforms,
 chunk-at-a-time reading (also of a cut file), logs from other writers, reproducible bytes."""
 
+import os
+
 import numpy as np
 import pytest
 from foxglove.messages import FrameTransform, Quaternion, Timestamp, Vector3
@@ -85,20 +87,36 @@ def run7(tmp_path_factory):
     """A 2.5 s disturbance episode logged with poses every 7 samples (chunks do not start on a pose)."""
     sc = load("disturbance", ["sim.duration=2.5", "disturbances.0.start=1.0"])
     out = tmp_path_factory.mktemp("m7")
-    sinks = [mcap_log.McapSink(out / name, {"run": {"seed": 0}}, True, pose_every=7, origin_ns=1_800_000_000 * 10**9)
-             for name in ("a.mcap", "b.mcap")]
+    sinks = [mcap_log.McapSink(out / name, {"run": {"seed": 0}}, True, pose_every=7, origin_ns=1_800_000_000 * 10**9,
+                               compression=kind) for name, kind in (("a.mcap", "lz4"), ("b.mcap", "lz4"),
+                                                                    ("z.mcap", "zstd"))]
     traj = simulate(sc, sink=lambda chunk: [s(chunk) for s in sinks],
                     on_model=lambda model, traj: [s.open(model, traj) for s in sinks])
     return traj, *(s.close({"result": {"status": traj.status}}) for s in sinks)
 
 
 def test_same_run_same_origin_same_bytes(run7):
-    _traj, a, b = run7
+    _traj, a, b, _z = run7
     assert a.read_bytes() == b.read_bytes()
 
 
+def test_lz4_and_zstd_chunks_hold_the_same_records(run7):
+    _traj, a, _b, z = run7
+    with open(a, "rb") as fa, open(z, "rb") as fz:
+        ra, rz = make_reader(fa), make_reader(fz)
+        assert {c.compression for c in ra.get_summary().chunk_indexes} == {"lz4"}
+        assert {c.compression for c in rz.get_summary().chunk_indexes} == {"zstd"}
+        for (_, ca, ma), (_, cz, mz) in zip(ra.iter_messages(), rz.iter_messages(), strict=True):
+            assert (ca.topic, ma.log_time, ma.sequence, ma.data) == (cz.topic, mz.log_time, mz.sequence, mz.data)
+    la, lz = mcap_log.read(a), mcap_log.read(z)
+    for topic, fields in la.topics.items():
+        for k, v in fields.items():
+            np.testing.assert_array_equal(v, lz.topics[topic][k])
+    assert os.path.getsize(z) < os.path.getsize(a)
+
+
 def test_mcaps_readers_see_every_message(run7):
-    traj, path, _ = run7
+    traj, path, *_ = run7
     with open(path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
@@ -114,7 +132,7 @@ def test_mcaps_readers_see_every_message(run7):
 
 
 def test_pieces_hold_poses_across_chunks_and_equal_the_whole(run7):
-    traj, path, _ = run7
+    traj, path, *_ = run7
     whole = mcap_log.trajectory(mcap_log.read(path))
     log = mcap_log.McapLog()
     pieces = list(mcap_log.iter_pieces(path, log))
@@ -129,7 +147,7 @@ def test_pieces_hold_poses_across_chunks_and_equal_the_whole(run7):
 
 
 def test_a_cut_file_yields_its_whole_chunks_and_a_corrupt_chunk_raises(run7, tmp_path):
-    traj, path, _ = run7
+    traj, path, *_ = run7
     data = path.read_bytes()
     with open(path, "rb") as f:
         chunks = make_reader(f).get_summary().chunk_indexes

@@ -7,9 +7,9 @@ values; and every message index entry's time is its message's log time."""
 import dataclasses
 import itertools
 
+import lz4.frame
 import numpy as np
 import pytest
-import zstandard
 from mcap.stream_reader import StreamReader
 from mcap_numpy_chunk import NumpySink  # tests/ is on sys.path (pytest, rootdir-less tests folder)
 
@@ -68,7 +68,8 @@ def test_index_times_are_the_messages_log_times(trajs, tmp_path):
     for i, rec in enumerate(records):
         if type(rec).__name__ != "Chunk":
             continue
-        data = np.frombuffer(zstandard.decompress(rec.data, max_output_size=rec.uncompressed_size), np.uint8)
+        assert rec.compression == "lz4"  # the default
+        data = np.frombuffer(lz4.frame.decompress(rec.data), np.uint8)
         j = i + 1
         while j < len(records) and type(records[j]).__name__ == "MessageIndex":
             for log_time, offset in records[j].records:

@@ -24,8 +24,8 @@ Metadata records ``scenario`` (the resolved scenario, flattened, and as JSON), `
 compiled MJCF is the attachment ``model.xml``. Logs written before the protobuf channels
 (JSON with JSON Schemas) are still read.
 
-Crash safety: one zstd chunk per sink call (one simulated second), flushed to the OS
-before the call returns, under a temporary name renamed when complete. A killed run
+Crash safety: one lz4 (or zstd: ``logging.mcap_compression``) chunk per sink call (one
+simulated second), flushed to the OS before the call returns, under a temporary name renamed when complete. A killed run
 leaves ``.<name>.part-<pid>``; :func:`read` and :func:`iter_pieces` recover every finished chunk.
 """
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import zlib
 from dataclasses import dataclass, field
 
+import lz4.frame
 import numpy as np
 import zstandard
 from mcap.opcode import Opcode
@@ -25,8 +26,25 @@ HEADER = np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel_id", "<u2"), (
                    ("log_time", "<u8"), ("publish_time", "<u8")])
 PREFIX = 9  # opcode + record length, before every record's content
 INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
-COMPRESSION = "zstd"
 ZSTD_LEVEL = 1  # level 3: files 2 % smaller for 1.3-2x the compression time (measured here, README)
+#: The chunk compressions a sink writes (``logging.mcap_compression``); the default, lz4,
+#: compresses a simulated second's 479 kB of records in 0.35 ms to 184 kB, zstd level 1 in
+#: 1.0 ms to 149 kB (measured here; README, "Performance").
+COMPRESSIONS = ("lz4", "zstd")
+
+
+class Compressor:
+    """One sink's chunk compressor: ``name`` as the MCAP Chunk record states it."""
+
+    def __init__(self, name: str) -> None:
+        if name not in COMPRESSIONS:
+            raise ValueError(f"MCAP chunk compression {name!r} is not one of {COMPRESSIONS}")
+        self.name = name
+        self._zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL) if name == "zstd" else None
+
+    def compress(self, data: memoryview) -> bytes:
+        """The compressed bytes (a C call that releases the GIL)."""
+        return self._zstd.compress(data) if self._zstd is not None else lz4.frame.compress(data)
 
 
 @dataclass
@@ -41,20 +59,22 @@ class Chunk:
     counts: dict[int, int] = field(default_factory=dict)  # channel id → messages
     data: bytes = b""  # compressed records (:meth:`compress`)
     uncompressed_crc: int = 0
+    compression: str = ""  # as the Chunk record states it
 
     @property
     def uncompressed_size(self) -> int:
         return len(self.records)
 
-    def compress(self, compressor: zstandard.ZstdCompressor) -> Chunk:
+    def compress(self, compressor: Compressor) -> Chunk:
         """Compress the records and take their CRC-32 (both C calls that release the GIL)."""
         self.data, self.uncompressed_crc = compressor.compress(self.records.data), zlib.crc32(self.records.data)
+        self.compression = compressor.name
         return self
 
     def record(self) -> bytes:
         """The Chunk record (opcode, length, fields, compressed records)."""
         body = (np.array([self.start_time, self.end_time, self.uncompressed_size], "<u8").tobytes()
-                + np.array([self.uncompressed_crc, len(COMPRESSION)], "<u4").tobytes() + COMPRESSION.encode()
+                + np.array([self.uncompressed_crc, len(self.compression)], "<u4").tobytes() + self.compression.encode()
                 + np.array([len(self.data)], "<u8").tobytes())
         return bytes([Opcode.CHUNK]) + np.array([len(body) + len(self.data)], "<u8").tobytes() + body + self.data
 

@@ -33,7 +33,7 @@ from mcap.records import (
 )
 from mcap.writer import MCAP0_MAGIC
 
-from mip_mj.logs.mcap_chunk import COMPRESSION, Chunk
+from mip_mj.logs.mcap_chunk import Chunk
 
 
 def serialize(*records: McapRecord) -> bytes:
@@ -106,7 +106,7 @@ class McapFile:
         self.chunk_indexes.append(ChunkIndex(
             message_start_time=chunk.start_time, message_end_time=chunk.end_time, chunk_start_offset=start,
             chunk_length=len(record), message_index_offsets=offsets, message_index_length=self.pos - index_start,
-            compression=COMPRESSION, compressed_size=len(chunk.data), uncompressed_size=chunk.uncompressed_size))
+            compression=chunk.compression, compressed_size=len(chunk.data), uncompressed_size=chunk.uncompressed_size))
         st = self.stats
         st.message_start_time = chunk.start_time if not st.message_count else min(st.message_start_time,
                                                                                    chunk.start_time)

@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import IO
 
+import lz4.frame
 import numpy as np
 import zstandard
 from mcap.data_stream import ReadDataStream
@@ -80,14 +81,12 @@ def _decompress(rec: ChunkRecord) -> bytes:
         if rec.compression == "zstd":
             data = zstandard.ZstdDecompressor().decompress(rec.data, max_output_size=rec.uncompressed_size)
         elif rec.compression == "lz4":
-            import lz4.frame
-
             data = lz4.frame.decompress(rec.data)
         elif rec.compression == "":
             data = rec.data
         else:
             raise McapError(f"chunk compression {rec.compression!r} not supported")
-    except zstandard.ZstdError as e:
+    except (zstandard.ZstdError, RuntimeError) as e:  # lz4.frame raises RuntimeError
         raise McapError(f"corrupt chunk: {e}") from None
     if len(data) != rec.uncompressed_size or (rec.uncompressed_crc and zlib.crc32(data) != rec.uncompressed_crc):
         raise McapError("corrupt chunk: its size or CRC does not match")

@@ -5,8 +5,8 @@ function (:mod:`mip_mj.logs.mcap_chunk`, :mod:`mip_mj.logs.mcap_layout`): the nu
 channels as fixed-layout protobuf rows (:mod:`mip_mj.logs.mcap_protobuf`), ``/tf`` as
 ``foxglove.FrameTransform`` messages (:mod:`mip_mj.logs.mcap_tf`), one ``/mip/scene``
 message encoded by foxglove-sdk. The per-message path (foxglove-sdk's ``Channel.log``, ~6 µs
-a message from Python) cost 43 ms per simulated second here; this one about 2.3 ms, zstd
-half of it (README, "Why the chunks are built by hand", "Performance").
+a message from Python) cost 43 ms per simulated second here; this one about 1.7 ms with lz4
+(2.3 ms with zstd, half of it compressing) (README, "Why the chunks are built by hand", "Performance").
 """
 
 
@@ -19,12 +19,11 @@ from typing import Any, BinaryIO
 
 import mujoco
 import numpy as np
-import zstandard
 from foxglove.messages import FrameTransform, SceneUpdate
 
 import mip_mj
 from mip_mj.logs.foxglove_scene import scene_update, shapes
-from mip_mj.logs.mcap_chunk import ZSTD_LEVEL, ChunkLayout, message_record
+from mip_mj.logs.mcap_chunk import ChunkLayout, Compressor, message_record
 from mip_mj.logs.mcap_file import McapFile
 from mip_mj.logs.mcap_protobuf import FlatLayout, descriptor_set
 from mip_mj.logs.mcap_schema import field_doc, metadata_records, units_record
@@ -59,10 +58,11 @@ class McapSink:
     """Streams an episode into ``path`` while it runs, one chunk per call (see the module docstring)."""
 
     def __init__(self, path: Path, meta: dict[str, Any], with_disturbance: bool, pose_every: int = 1,
-                 origin_ns: int | None = None) -> None:
+                 origin_ns: int | None = None, compression: str = "lz4") -> None:
         self.path, self.meta, self.with_disturbance = path, meta, with_disturbance
         self.origin_ns = origin_ns  # log time of t = 0 (ns, UTC); None: the wall clock at open()
         self.pose_every = max(1, pose_every)  # /tf on every pose_every-th sample
+        self.compressor = Compressor(compression)  # of the chunks: "lz4" or "zstd"
         self.tmp = path.with_name(f".{path.name}.part-{os.getpid()}")
         if path.exists():
             raise FileExistsError(f"{path} exists; not overwriting")
@@ -72,7 +72,7 @@ class McapSink:
         """Start the file once the episode's model exists (``simulate(on_model=...)``)."""
         self.stream = open(self.tmp, "xb")
         self.file = McapFile(self.stream, library=f"mip-mj {mip_mj.__version__}")
-        self.model, self.zstd = model, zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+        self.model = model
         self.shapes = shapes(model)
         if self.origin_ns is None:
             self.origin_ns = time.time_ns()
@@ -120,7 +120,7 @@ class McapSink:
             poses[:, f, :3], poses[:, f, 3:] = translation, rotation
         built = self.layout.build(scene, self.scene_id, int(ns[0]), ns, seq, values, at, self.tf_count, poses)
         self.tf_count += len(tf) * len(at)
-        self.file.chunk(built.compress(self.zstd))
+        self.file.chunk(built.compress(self.compressor))
         self.stream.flush()  # hand the chunk to the OS: a kill loses nothing before this chunk's end
 
     def close(self, meta: dict[str, Any] | None = None) -> Path:
