@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import time
 
-import mujoco
 import numpy as np
 
 from mip_mj import compiled_loop, native
@@ -49,7 +48,7 @@ def replay(sc: Scenario, params: MipParams, seed: int, traj: Trajectory) -> tupl
         raise RuntimeError("the compiled replay needs libmujoco (mip_mj.native)")
     ep = Episode(sc, params, seed)
     periods = traj.n - 1  # the last sample is recorded, not stepped
-    steps, values = (compiled_loop.disturbance_table(ep, 0, periods, mujoco.MjData(ep.model))
+    steps, values = (compiled_loop.disturbance_table(ep, 0, periods, compiled_loop.AppliedForces.of(ep.model))
                      if ep.dist else (np.zeros(0, np.int64), np.zeros((0, 8))))
     m, d = ep.model, ep.data
     body = ep.dist.body if ep.dist else int(m.body("chassis").id)

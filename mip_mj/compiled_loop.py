@@ -109,12 +109,26 @@ def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, no
 
 
 @dataclass
+class AppliedForces:
+    """What :meth:`mip_mj.disturbance.Disturbances.apply` writes of an MjData for the
+    disturbances a table can express (they read nothing of the state): a scratch the table is
+    computed on. A whole MjData cost 0.57 ms per sweep episode here."""
+
+    qfrc_applied: np.ndarray  # (nv,)
+    xfrc_applied: np.ndarray  # (nbody, 6)
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> AppliedForces:
+        return cls(np.zeros(model.nv), np.zeros((model.nbody, 6)))
+
+
+@dataclass
 class Plan:
-    """What the compiled loop needs beyond the Episode: the kernel, and a scratch MjData the
+    """What the compiled loop needs beyond the Episode: the kernel, and the scratch the
     disturbance table is computed on (None when there is no disturbance)."""
 
     kernel: Kernel
-    scratch: mujoco.MjData | None
+    scratch: AppliedForces | None
 
 
 def tabulable(ep: Episode) -> bool:
@@ -124,7 +138,7 @@ def tabulable(ep: Episode) -> bool:
 
 
 def disturbance_table(ep: Episode, k0: int, k1: int,
-                      scratch: mujoco.MjData | None) -> tuple[np.ndarray, np.ndarray]:
+                      scratch: AppliedForces | None) -> tuple[np.ndarray, np.ndarray]:
     """Every ``Disturbances.apply`` the Python loop would make in control periods k0 … k1 − 1,
     in its order (the same noise draws from the same generator), applied to ``scratch``:
     (physics steps, values). Built chunk by chunk, in order: an hour of noise stays small."""
@@ -145,7 +159,7 @@ def plan(ep: Episode, ctrl: Controller) -> Plan | None:
     kern = ctrl.kernel()
     if kern is None or not tabulable(ep) or not native.available():
         return None
-    return Plan(kern, mujoco.MjData(ep.model) if ep.dist else None)  # no disturbance: no table to compute
+    return Plan(kern, AppliedForces.of(ep.model) if ep.dist else None)  # no disturbance: no table to compute
 
 
 def stepper(ep: Episode, pl: Plan) -> Callable[[int], bool]:

@@ -95,10 +95,10 @@ class Disturbances:
         return v
 
     def _axis(self, data: mujoco.MjData, axis: str) -> np.ndarray:
+        if axis == "yaw":  # reads nothing of the state (the compiled loop tabulates it)
+            return np.array([0.0, 0.0, 1.0])
         xmat = data.xmat[self.body].reshape(3, 3)
         if axis == "pitch":
             return xmat[:, 1].copy()  # the axle
-        if axis == "yaw":
-            return np.array([0.0, 0.0, 1.0])
         f = np.array([xmat[0, 0], xmat[1, 0], 0.0])  # roll: about the heading
         return f / np.linalg.norm(f)

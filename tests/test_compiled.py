@@ -196,3 +196,23 @@ def test_without_the_native_bridge_the_python_loop_runs(monkeypatch):
     monkeypatch.setattr(native, "available", lambda: False)
     assert compiled_loop.plan(Episode(sc), make_controller(sc)) is None
     assert_identical(simulate(sc), want)
+
+
+@pytest.mark.parametrize("sets", [[], ["sim.timestep=0.0005", "sim.duration=6"]])
+def test_the_bench_replay_of_an_episodes_physics_ends_where_the_episode_did(sets):
+    """mip_mj.bench's physics floor replays an episode's own mj_steps: its applied torques and
+    its disturbance table (a 1 N·m pulse; two physics steps per control period in the second
+    case) on a fresh copy reach the episode's final state bit for bit."""
+    from mip_mj.bench_replay import replay
+    from mip_mj.episode import episode_params
+    from mip_mj.scenario import load
+
+    sc = load("disturbance", sets)
+    params = episode_params(sc, sc.seed)
+    ep, ctrl = Episode(sc, params, sc.seed), make_controller(sc)
+    ctrl.reset()
+    ep.record_signals(ctrl.signal_names)
+    compiled_loop.stepper(ep, compiled_loop.plan(ep, ctrl))(ep.n_ctrl + 1)
+    _, again = replay(sc, params, sc.seed, ep.traj)
+    assert again.data.time == ep.data.time and np.array_equal(again.data.qpos, ep.data.qpos)
+    assert np.array_equal(again.data.qvel, ep.data.qvel)
