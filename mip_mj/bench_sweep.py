@@ -96,15 +96,24 @@ def worker_rounds(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 
     return best, min(bare_us, bare.loop_us()), rows
 
 
-def physics_s(sc: Scenario, seeds: list[int], repeat: int = 3) -> list[float]:
-    """Per episode of ``seeds``: the fastest wall time of its physics alone, s (its torques and
-    disturbances replayed open loop, compiled: :mod:`mip_mj.bench_replay`)."""
-    out = []
-    for seed in seeds:
+def episode_and_physics_s(sc: Scenario, seeds: list[int], repeat: int = 3) -> tuple[list[float], list[float]]:
+    """Per episode of ``seeds``, timed alternately ``repeat`` times (so both meet the same
+    load): the fastest wall time of the sweep episode (:func:`run_episode`) and of its physics
+    alone (its torques and disturbance table replayed open loop, compiled:
+    :mod:`mip_mj.bench_replay`), s."""
+    episodes, physics = [], []
+    for i, seed in enumerate(seeds):
         ep_sc, params = episode_scenario(sc, sc.sweep or Sweep(), seed, None)
         traj = simulate(ep_sc, params, seed=seed, controller=task.designed(ep_sc))
-        out.append(min(bench_replay.replay(ep_sc, params, seed, traj)[0] for _ in range(repeat)))
-    return out
+        e = p = float("inf")
+        for _ in range(repeat):
+            t = time.perf_counter()
+            run_episode(sc, i, seed, None)
+            e = min(e, time.perf_counter() - t)
+            p = min(p, bench_replay.replay(ep_sc, params, seed, traj)[0])
+        episodes.append(e)
+        physics.append(p)
+    return episodes, physics
 
 
 def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
@@ -123,14 +132,15 @@ def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
     with ProcessPoolExecutor(max_workers=2) as pool:
         list(pool.map(_noop, range(2)))
     worker_start_s = time.perf_counter() - t
-    physics_us = sum(physics_s(sc, seeds)) / n / steps * 1e6
+    paired_s, physics = episode_and_physics_s(sc, seeds)
+    physics_us = sum(physics) / n / steps * 1e6
     us = per_episode / steps * 1e6
     bare_us = min(bare_us, parts["bare_us"])  # the fastest bare of the run, for every ratio
     return {"episodes_per_s": 1.0 / per_episode, "episode_s": per_episode, "episodes": n,
             "simulated_s": sc.sim.duration, "controller_design_s": design_s, "worker_start_s": worker_start_s,
             "parts_s": parts, "us_per_step": us, "bare_us": bare_us, "ratio_to_bare": us / bare_us,
             "loop_ratio_to_bare": parts["loop"] / steps * 1e6 / bare_us, "physics_us": physics_us,
-            "physics_ratio_to_bare": physics_us / bare_us, "ratio_to_physics": us / physics_us}
+            "physics_ratio_to_bare": physics_us / bare_us, "ratio_to_physics": sum(paired_s) / sum(physics)}
 
 
 def sweep_1000(workers: int = 2, n: int = 1000) -> dict[str, float]:
@@ -155,7 +165,8 @@ def sweep_lines(s: dict[str, Any]) -> list[str]:
              f"{s['simulated_s']:.0f} s simulated, {s['episodes']} episodes; loop alone "
              f"{s['loop_ratio_to_bare']:.3f}× bare)",
              f"  the same episodes' physics alone (replayed open loop, compiled): {s['physics_us']:.2f} µs/step, "
-             f"{s['physics_ratio_to_bare']:.3f}× bare; the sweep is {s['ratio_to_physics']:.3f}× its own physics",
+             f"{s['physics_ratio_to_bare']:.3f}× bare; an episode costs {s['ratio_to_physics']:.3f}× its own "
+             f"physics (the two timed alternately)",
              f"  per episode, ms: draw {ms['draw']:.2f}, set-up {ms['episode_setup']:.2f} (of which model "
              f"compile {ms['model_compile']:.2f}), disturbance table {ms['disturbance_table']:.2f}, "
              f"loop {ms['loop']:.1f}, result {ms['result']:.2f}, metrics {ms['metrics']:.2f}, "
