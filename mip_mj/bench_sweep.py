@@ -140,7 +140,7 @@ def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
             "simulated_s": sc.sim.duration, "controller_design_s": design_s, "worker_start_s": worker_start_s,
             "parts_s": parts, "us_per_step": us, "bare_us": bare_us, "ratio_to_bare": us / bare_us,
             "loop_ratio_to_bare": parts["loop"] / steps * 1e6 / bare_us, "physics_us": physics_us,
-            "physics_ratio_to_bare": physics_us / bare_us, "ratio_to_physics": sum(paired_s) / sum(physics)}
+            "ratio_to_physics": sum(paired_s) / sum(physics)}
 
 
 def sweep_1000(workers: int = 2, n: int = 1000) -> dict[str, float]:
@@ -164,9 +164,8 @@ def sweep_lines(s: dict[str, Any]) -> list[str]:
     lines = [f"sweep: {s['episodes_per_s']:.2f} episodes/s on one worker ({s['episode_s']:.4f} s for "
              f"{s['simulated_s']:.0f} s simulated, {s['episodes']} episodes; loop alone "
              f"{s['loop_ratio_to_bare']:.3f}× bare)",
-             f"  the same episodes' physics alone (replayed open loop, compiled): {s['physics_us']:.2f} µs/step, "
-             f"{s['physics_ratio_to_bare']:.3f}× bare; an episode costs {s['ratio_to_physics']:.3f}× its own "
-             f"physics (the two timed alternately)",
+             f"  against its own physics (the same episodes' torques and disturbances replayed open loop, "
+             f"compiled, timed alternately with them): {s['ratio_to_physics']:.3f}×",
              f"  per episode, ms: draw {ms['draw']:.2f}, set-up {ms['episode_setup']:.2f} (of which model "
              f"compile {ms['model_compile']:.2f}), disturbance table {ms['disturbance_table']:.2f}, "
              f"loop {ms['loop']:.1f}, result {ms['result']:.2f}, metrics {ms['metrics']:.2f}, "
