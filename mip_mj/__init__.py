@@ -10,7 +10,7 @@ __version__ = "0.1.0"
 os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off")
 
 # OpenBLAS's threads spin on the other core for a while after each BLAS call, even on this
-# project's 6×6 matrices: in a 60 s logged run that was ~0.1 s of a core the log thread and
-# Rerun's encoder need. One BLAS thread, unless OPENBLAS_NUM_THREADS says otherwise; it takes
-# effect only when numpy is imported after mip_mj (as by every mip_mj command).
+# project's 6×6 matrices: in a 60 s logged run that was ~0.1 s of the core Rerun's encoder
+# threads (or a sweep's other worker) need. One BLAS thread, unless OPENBLAS_NUM_THREADS says
+# otherwise; it takes effect only when numpy is imported after mip_mj (as by every command).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -42,7 +42,7 @@ MAX_TORQUE = 1e10  # = mip_mj.episode.MAX_TORQUE (MuJoCo's mjMAXVAL)
 RUNNING, LAST_SAMPLE, FALLEN, BAD_TORQUE, UNSTABLE = range(5)  # run_chunk's outcomes
 
 
-@cached_njit(nogil=True)  # the MCAP writer thread compresses while it runs
+@cached_njit()
 def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise, events, cur, delayed,
               limit_fall_half):
     """Control steps k0 … k1 − 1; returns (k, outcome). ``ptrs`` = (model, data) addresses;

@@ -1,18 +1,13 @@
 """One episode with its log files: the MCAP and the Rerun recording streamed while it runs,
 then the optional .npz trajectory and the .json summary, each written under a temporary
 name and renamed when complete, never over an existing file. Without the .npz the episode
-is streamed (:func:`mip_mj.episode.simulate` ``stream``): its memory stays bounded.
-
-The logs are written on a thread of their own (:class:`LogThread`): each chunk (one
-simulated second) is logged while the next one is simulated, by the compiled loop, which
-releases the GIL (README, "Performance")."""
+is streamed (:func:`mip_mj.episode.simulate` ``stream``): its memory stays bounded."""
 
 from __future__ import annotations
 
 import json
 import signal
 import threading
-from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import mujoco
@@ -73,35 +68,6 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: Mip
         release(stem)
 
 
-class LogThread:
-    """A chunk sink fed on a thread of its own, one chunk at a time: each call hands a copy of
-    the chunk over and returns, once the chunk before it has been logged (its error, if any,
-    is raised then); :meth:`wait` waits for the last one. So chunk k is logged while k + 1 is
-    simulated, and a kill loses at most the chunk being simulated and the one being logged."""
-
-    def __init__(self, sink: ChunkSink) -> None:
-        self.sink = sink
-        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mip-mj-logs")
-        self.pending: Future | None = None
-
-    def __call__(self, chunk: Trajectory) -> None:
-        copy = chunk.truncated()  # a streamed episode reuses the chunk's rows
-        self.wait()
-        self.pending = self.pool.submit(self.sink, copy)
-
-    def wait(self) -> None:
-        """Until the chunk handed over last is logged; its error, if any, is raised here."""
-        pending, self.pending = self.pending, None
-        if pending is not None:
-            pending.result()
-
-    def stop(self) -> None:
-        """Wait for the chunk being logged (its error dropped: raised already, or the logs are
-        being given up) and end the thread."""
-        self.pending = None
-        self.pool.shutdown(wait=True)
-
-
 class Sinks:
     """Several chunk sinks fed alike: opened with the model, each chunk to each, closed or aborted together."""
 
@@ -143,25 +109,17 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
     rrd = (rerun_log.RerunSink(files[".rrd"], pose_every, disturbance_windows(sc.disturbances, sc.sim.duration))
            if ".rrd" in files else None)
     sinks = Sinks([s for s in (mcap, rrd) if s is not None])
-    logger = LogThread(sinks) if sinks.sinks else None
     try:
-        traj = simulate(sc, params, sink=Uninterrupted(logger) if logger else None,
-                        on_model=sinks.open if logger else None, controller=controller,
+        traj = simulate(sc, params, sink=Uninterrupted(sinks) if sinks.sinks else None,
+                        on_model=sinks.open if sinks.sinks else None, controller=controller,
                         keep_on_interrupt=True, stream=".npz" not in files)
-        if logger:
-            logger.wait()
         if mcap:
             mcap.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
         if rrd:
             rrd.close()
     except BaseException:
-        if logger:
-            logger.stop()  # first: the thread is done with the files
         sinks.abort()
         raise
-    finally:
-        if logger:
-            logger.stop()
     outcome = evaluate(sc, traj)
     record = as_json(sc, traj, outcome, [str(f) for f in files.values()])
     if ".npz" in files:

@@ -154,20 +154,18 @@ KILLED = textwrap.dedent("""
     import sys
     from pathlib import Path
     from mip_mj.episode import simulate
-    from mip_mj.logged_episode import LogThread
     from mip_mj.logs.mcap import McapSink
     from mip_mj.scenario import load
     sc = load(sys.argv[1], ["sim.duration=60"])
     sink = McapSink(Path(sys.argv[2]), {"run": {"seed": 0}}, True)
-    logged = LogThread(sink)  # as mip_mj.run logs: on a thread of its own
     def chunk(piece):
-        logged(piece)
+        sink(piece)
         print(f"{piece.t[-1]:.6f}", flush=True)
     simulate(sc, sink=chunk, on_model=sink.open)
 """)
 
 
-def test_killed_run_loses_at_most_the_last_two_seconds(tmp_path):
+def test_killed_run_loses_at_most_one_second(tmp_path):
     target = tmp_path / "killed.mcap"
     proc = subprocess.Popen([sys.executable, "-c", KILLED, str(ROOT / "scenarios" / "disturbance.yaml"),
                              str(target)], stdout=subprocess.PIPE, text=True, cwd=ROOT)
@@ -185,9 +183,7 @@ def test_killed_run_loses_at_most_the_last_two_seconds(tmp_path):
     assert not log.complete
     t = log.topics["/mip/state"]["t"]
     assert t[0] == 0.0 and np.allclose(np.diff(t), 0.001)
-    # chunk k is logged on the log thread while k + 1 is simulated, and waited for before
-    # k + 1 is handed over: every chunk before the last one handed over survived (< 2 s lost)
-    assert t[-1] >= last - 1.0 - 1e-9
+    assert t[-1] >= last - 1e-9  # everything up to the last flush survived: < 1 s lost
     ref = simulate(load(ROOT / "scenarios" / "disturbance.yaml", ["sim.duration=60"]))
     n = len(t)
     assert np.array_equal(np.column_stack([log.topics["/mip/state"][k] for k in STATE_NAMES]), ref.state[:n])

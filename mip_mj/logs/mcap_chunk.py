@@ -43,14 +43,14 @@ class Compressor:
         self._zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL) if name == "zstd" else None
 
     def compress(self, data: memoryview) -> bytes:
-        """The compressed bytes (a C call that releases the GIL)."""
+        """The compressed bytes."""
         return self._zstd.compress(data) if self._zstd is not None else lz4.frame.compress(data)
 
 
 @dataclass
 class Chunk:
-    """A chunk laid out (:meth:`ChunkLayout.build`), then compressed (:meth:`compress`, which
-    releases the GIL: a sink may run it on another thread) and written."""
+    """A chunk laid out (:meth:`ChunkLayout.build`), then compressed (:meth:`compress`) and
+    written."""
 
     records: np.ndarray  # the uncompressed records (uint8)
     start_time: int  # ns, first and last log time
@@ -66,7 +66,7 @@ class Chunk:
         return len(self.records)
 
     def compress(self, compressor: Compressor) -> Chunk:
-        """Compress the records and take their CRC-32 (both C calls that release the GIL)."""
+        """Compress the records and take their CRC-32."""
         self.data, self.uncompressed_crc = compressor.compress(self.records.data), zlib.crc32(self.records.data)
         self.compression = compressor.name
         return self

@@ -48,7 +48,7 @@ def _varint(out, at, value):
             return n + 1
 
 
-@cached_njit(nogil=True)  # run on the MCAP writer thread while the episode runs
+@cached_njit()
 def _lay_out(out, head, row, row_channel_at, row_value_at, values, ns, seq,
              pose_at, tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at, tf_values, row_offsets, tf_offsets):
     """Fill ``out`` (see :func:`lay_out`); ``values`` and ``tf_values`` are the doubles' bit patterns."""

@@ -100,9 +100,7 @@ class McapSink:
         self.stream.flush()
 
     def __call__(self, chunk: Trajectory) -> None:
-        """Log the samples of ``chunk`` (:meth:`Trajectory.piece`) as one chunk and flush it to
-        disk. Laying out and compressing the records release the GIL (a run logs on a thread
-        of its own while the compiled loop runs: :class:`mip_mj.logged_episode.LogThread`)."""
+        """Log the samples of ``chunk`` (:meth:`Trajectory.piece`) as one chunk and flush it to disk."""
         if chunk.n == 0:
             return
         ns = self.origin_ns + np.rint(chunk.t * 1e9).astype(np.int64)
