@@ -8,8 +8,8 @@ subtracting a 5 s run from a 60 s run); a sweep worker's episodes per simulated 
 the parts of an episode (:mod:`mip_mj.bench_sweep`; ``--sweep-1000``: also a whole
 1,000-episode sweep on two workers); the
 whole-process wall time of ``python -m mip_mj.run disturbance`` with a warm and with an
-empty numba cache; the linear model's 10 s episode. Each ratio is to a bare loop timed
-alternately with it (:mod:`mip_mj.bench_timing`), so both met the same load.
+empty numba cache; the linear model's 10 s episode. Each figure and its bare loop are
+the medians of runs timed alternately (:mod:`mip_mj.bench_timing`), so both met the same load.
 """
 
 from __future__ import annotations
@@ -73,7 +73,8 @@ def replay(duration: float, bare: BareStep) -> dict[str, float]:
     sc = load(NOMINAL, [f"sim.duration={duration}"])
     params = episode_params(sc, sc.seed)
     traj = simulate(sc, params)
-    return figure(*paired(lambda: bench_replay.replay(sc, params, sc.seed, traj)[0], bare), traj.n - 1)
+    return figure(*paired(lambda: bench_replay.replay(sc, params, sc.seed, traj)[0], bare, own_time=True),
+                  traj.n - 1)
 
 
 def whole_run(long: float, short: float, logs: bool, bare: BareStep) -> dict[str, float]:
@@ -81,11 +82,11 @@ def whole_run(long: float, short: float, logs: bool, bare: BareStep) -> dict[str
     folder = Path(tempfile.mkdtemp(prefix="mip-bench-"))
     sc_long, sc_short = (load(DISTURBANCE, [f"sim.duration={dur}"]) for dur in (long, short))
     try:
-        t_long, b1 = paired(lambda: run_logged(sc_long, folder, mcap=logs, rerun=logs), bare, repeat=2)
-        t_short, b2 = paired(lambda: run_logged(sc_short, folder, mcap=logs, rerun=logs), bare, repeat=2)
+        t_long, b1 = paired(lambda: run_logged(sc_long, folder, mcap=logs, rerun=logs), bare, repeat=3)
+        t_short, b2 = paired(lambda: run_logged(sc_short, folder, mcap=logs, rerun=logs), bare, repeat=3)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    return {"seconds": t_long - t_short, **figure(t_long - t_short, min(b1, b2), round((long - short) / 0.001))}
+    return {"seconds": t_long - t_short, **figure(t_long - t_short, (b1 + b2) / 2, round((long - short) / 0.001))}
 
 
 def linear_episode_s() -> float:

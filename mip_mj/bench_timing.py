@@ -1,12 +1,16 @@
-"""How ``python -m mip_mj.bench`` times things on a shared machine: the fastest of a few
-runs, each figure alternated with a bare ``mj_step`` loop so that its ratio compares two
-timings taken under the same load (the other core's work slows both alike)."""
+"""How ``python -m mip_mj.bench`` times things on a shared machine: each figure alternated
+with a bare ``mj_step`` loop, several times, and the median of each taken, so that their
+ratio compares timings taken under the same load (the other core's work slows both alike)
+and a burst of load on one run moves neither figure. (The fastest of each was used before:
+a burst that spoilt every bare loop of one figure, and none of its runs, gave ratios from
+0.85× to 1.56× for the same compiled loop within one bench run.)"""
 
 from __future__ import annotations
 
 import os
 import platform
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -54,16 +58,19 @@ class BareStep:
         return (time.perf_counter() - t) / self.steps * 1e6
 
 
-def paired(fn: Callable[[], object], bare: BareStep, repeat: int = 3) -> tuple[float, float]:
-    """(fastest wall time of ``fn``, s; fastest bare µs/step), measured alternately."""
+def paired(fn: Callable[[], object], bare: BareStep, repeat: int = 5,
+           own_time: bool = False) -> tuple[float, float]:
+    """(median wall time of ``fn``, s; median bare µs/step), ``repeat`` of each timed
+    alternately (a bare loop before each call and after the last). ``own_time``: ``fn``
+    returns the seconds to count (the part of its work being measured)."""
     times, bares = [], []
     for _ in range(repeat):
         bares.append(bare.loop_us())
         t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
+        r = fn()
+        times.append(float(r) if own_time else time.perf_counter() - t)  # type: ignore[arg-type]
     bares.append(bare.loop_us())
-    return min(times), min(bares)
+    return statistics.median(times), statistics.median(bares)
 
 
 def command_wall_s(args: list[str], numba_cache: str | None = None, repeat: int = 3) -> float:
