@@ -118,6 +118,8 @@ def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str,
     res["command_wall_s"] = command_wall_s([DISTURBANCE], repeat=2 if quick else 3)
     res["command_first_run_s"] = first_run_s([DISTURBANCE])
     res["linear_10s_episode_s"] = linear_episode_s()
+    h = sorted(bare.history)
+    res["bare_over_the_run_us"] = {"min": h[0], "median": h[len(h) // 2], "max": h[-1], "loops": len(h)}
     return res
 
 
@@ -142,6 +144,10 @@ def table(r: dict[str, Any]) -> str:
     lines += [f"python -m mip_mj.run disturbance, whole process: {r['command_wall_s']:.2f} s (warm numba cache), "
               f"{r['command_first_run_s']:.2f} s (empty cache: the first run after install)",
               f"linear model, H2-SMC, 10 s at 1 kHz: {r['linear_10s_episode_s']:.3f} s"]
+    h = r["bare_over_the_run_us"]
+    lines.append(f"the bare loop over this run ({h['loops']} loops): {h['min']:.2f}–{h['max']:.2f} µs/step, median "
+                 f"{h['median']:.2f}" + ("; the load moved by more than 15 %: these ratios do not compare with a "
+                                         "quiet machine's" if h["median"] > 1.15 * h["min"] else ""))
     return "\n".join(lines)
 
 

@@ -41,6 +41,7 @@ class BareStep:
         self.model = compile_model()
         self.data = mujoco.MjData(self.model)
         self.steps = steps
+        self.history: list[float] = []  # every loop_us() of the run: how the machine's load moved
 
     def loop_us(self) -> float:
         m, d = self.model, self.data
@@ -48,7 +49,9 @@ class BareStep:
         t = time.perf_counter()
         for _ in range(self.steps):
             mujoco.mj_step(m, d)
-        return (time.perf_counter() - t) / self.steps * 1e6
+        us = (time.perf_counter() - t) / self.steps * 1e6
+        self.history.append(us)
+        return us
 
     def nstep_us(self) -> float:
         m, d = self.model, self.data
