@@ -23,7 +23,7 @@ from mip_mj.scenario import Scenario
 from mip_mj.trajectory import Trajectory
 
 
-@cached_njit(nogil=True)
+@cached_njit()
 def replay_steps(ptrs, ctrl, qfrc, xfrc, dofs, u, ratio, ev_step, ev_val):
     """Control periods k = 0 … len(u) − 1: ``ctrl`` = u[k], then ``ratio`` × ``mj_step``, each
     step applying the table's disturbances (step indices ``ev_step``, values ``ev_val`` (·, 8)
@@ -48,11 +48,10 @@ def replay(sc: Scenario, params: MipParams, seed: int, traj: Trajectory) -> tupl
         raise RuntimeError("the compiled replay needs libmujoco (mip_mj.native)")
     ep = Episode(sc, params, seed)
     periods = traj.n - 1  # the last sample is recorded, not stepped
-    steps, values = (compiled_loop.disturbance_table(ep, 0, periods, compiled_loop.AppliedForces.of(ep.model))
-                     if ep.dist else (np.zeros(0, np.int64), np.zeros((0, 8))))
+    steps, values = compiled_loop.disturbance_table(
+        ep, 0, periods, compiled_loop.AppliedForces.of(ep.model) if ep.dist else None)
     m, d = ep.model, ep.data
-    body = ep.dist.body if ep.dist else int(m.body("chassis").id)
-    dofs = np.array(ep.dist.dof if ep.dist else (0, 0), dtype=np.int64)
+    body, dofs = compiled_loop.acted_on(ep)
     u = np.ascontiguousarray(traj.u[:periods])
     t = time.perf_counter()
     replay_steps((m._address, d._address), d.ctrl, d.qfrc_applied, d.xfrc_applied[body], dofs, u, ep.ratio,

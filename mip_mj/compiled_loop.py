@@ -162,14 +162,20 @@ def plan(ep: Episode, ctrl: Controller) -> Plan | None:
     return Plan(kern, AppliedForces.of(ep.model) if ep.dist else None)  # no disturbance: no table to compute
 
 
+def acted_on(ep: Episode) -> tuple[int, np.ndarray]:
+    """Where the disturbance table acts: the chassis body (its ``xfrc_applied`` row) and the
+    two wheel dofs (int64)."""
+    body = ep.dist.body if ep.dist else int(ep.model.body("chassis").id)
+    return body, np.array(ep.dist.dof if ep.dist else (0, 0), dtype=np.int64)
+
+
 def stepper(ep: Episode, pl: Plan) -> Callable[[int], bool]:
     """``advance(k_stop)``: run ``ep`` through :func:`run_chunk` up to sample ``k_stop`` (or its
     end); False once it has ended, as the Python loop would have ended it. The caller
     (:func:`mip_mj.episode.simulate`) calls its sink, and rolls a streamed episode's window,
     between chunks; a chunk never passes the window's end."""
     m, d, traj = ep.model, ep.data, ep.traj
-    body = ep.dist.body if ep.dist else int(m.body("chassis").id)
-    dofs = np.array(ep.dist.dof if ep.dist else (0, 0), dtype=np.int64)
+    body, dofs = acted_on(ep)
     mj = (d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xfrc_applied[body], native.time_view(d), dofs)
     log = (traj.t, traj.state, traj.measured, traj.reference, traj.u_cmd, traj.u, traj.disturbance,
            traj.signals, traj.qpos)
