@@ -198,16 +198,18 @@ def test_without_the_native_bridge_the_python_loop_runs(monkeypatch):
     assert_identical(simulate(sc), want)
 
 
-@pytest.mark.parametrize("sets", [[], ["sim.timestep=0.0005", "sim.duration=6"]])
-def test_the_bench_replay_of_an_episodes_physics_ends_where_the_episode_did(sets):
+@pytest.mark.parametrize(("name", "sets"), [("disturbance", []),
+                                           ("disturbance", ["sim.timestep=0.0005", "sim.duration=6"]),
+                                           ("nominal", ["sim.duration=3"])])
+def test_the_bench_replay_of_an_episodes_physics_ends_where_the_episode_did(name, sets):
     """mip_mj.bench's physics floor replays an episode's own mj_steps: its applied torques and
     its disturbance table (a 1 N·m pulse; two physics steps per control period in the second
-    case) on a fresh copy reach the episode's final state bit for bit."""
+    case; none in the third) on a fresh copy reach the episode's final state bit for bit."""
     from mip_mj.bench_replay import replay
     from mip_mj.episode import episode_params
     from mip_mj.scenario import load
 
-    sc = load("disturbance", sets)
+    sc = load(name, sets)
     params = episode_params(sc, sc.seed)
     ep, ctrl = Episode(sc, params, sc.seed), make_controller(sc)
     ctrl.reset()
