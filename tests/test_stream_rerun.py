@@ -22,6 +22,12 @@ RERUN = str(Path(sys.executable).with_name("rerun"))
 SETS = ["sim.duration=7", "reference.x.value=0.2", "reference.x.start=1.0", "success.max_final_position_error=1"]
 
 
+def kept(pushed):
+    """The (times, rows) a one-group ChangePoints keeps of what push() or finish() gave."""
+    t, v, keep = pushed
+    return t[keep[:, 0]], v[keep[:, 0]]
+
+
 def test_change_points_draw_the_same_line_and_do_not_depend_on_the_cuts(rng):
     t = np.arange(2000) * 1e-3
     steps = np.where(t >= 0.5, 1.0, 0.0) + np.where(t >= 1.2, -3.0, 0.0)  # two steps
@@ -29,11 +35,11 @@ def test_change_points_draw_the_same_line_and_do_not_depend_on_the_cuts(rng):
     noisy = rng.normal(size=2000)
     v = np.column_stack([steps, pinned, noisy])
     for k, col in enumerate(v.T):
-        whole = ChangePoints().push(t, col[:, None])
+        whole = kept(ChangePoints().push(t, col[:, None]))
         tail = ChangePoints()
         cuts = np.sort(rng.choice(np.arange(1, 2000), size=25, replace=False))
-        parts = [tail.push(t[a:b], col[a:b, None]) for a, b in zip([0, *cuts], [*cuts, 2000], strict=True)]
-        parts.append(tail.finish())
+        parts = [kept(tail.push(t[a:b], col[a:b, None])) for a, b in zip([0, *cuts], [*cuts, 2000], strict=True)]
+        parts.append(kept(tail.finish()))
         tk, vk = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])[:, 0]
         # the whole push keeps the last sample only at finish(); the chunked one the same
         tw, vw = np.concatenate([whole[0], [t[-1]]]), np.concatenate([whole[1][:, 0], [col[-1]]])
@@ -42,7 +48,7 @@ def test_change_points_draw_the_same_line_and_do_not_depend_on_the_cuts(rng):
         assert np.array_equal(tk, tw) and np.array_equal(vk, vw), k
         assert np.all(np.diff(tk) > 0) and tk[0] == 0.0 and tk[-1] == t[-1]
         assert np.array_equal(np.interp(t, tk, vk), col), k  # the line through them is every sample
-    steps_kept = ChangePoints().push(t, steps[:, None])[0]
+    steps_kept = kept(ChangePoints().push(t, steps[:, None]))[0]
     assert np.allclose(steps_kept, [0.0, 0.499, 0.5, 1.199, 1.2])  # + the last sample at finish()
 
 

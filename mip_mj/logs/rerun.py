@@ -207,6 +207,6 @@ def _mark_windows(rec: rr.RecordingStream, views: list[UnitView], windows: list[
             rec.send_columns(path, indexes=[SimTime([w.start, end])],
                              columns=rr.Scalars.columns(scalars=[y, y]))
         for t, edge in ((w.start, "starts"), (end, "ends")):
-            rec.set_time("sim_time", duration=t)
+            rec.set_time("sim_time", duration=np.timedelta64(int(SimTime([t]).ns[0]), "ns"))  # as the series
             rec.log("/events", rr.TextLog(f"disturbance {k}: {w.label} {edge} (t = {t:.3f} s)", level="INFO"))
     rec.reset_time()

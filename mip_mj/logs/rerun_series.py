@@ -83,7 +83,7 @@ class ChangePoints:
         self.last_v: np.ndarray | None = None  # the last sample pushed, (k,)
         self.last_kept = np.zeros(len(starts), dtype=bool)  # per group: whether it has been kept already
 
-    def mask(self, t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def push(self, t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Samples at times ``t`` (m,) with values ``v`` (m, k): (times, rows, keep), the
         previous chunk's last sample possibly first, ``keep`` (rows, groups) what each group keeps."""
         if len(t) == 0:
@@ -102,17 +102,7 @@ class ChangePoints:
         self.last_t, self.last_v, self.last_kept = float(t[-1]), v[-1].copy(), keep[-1].copy()
         return t, v, keep
 
-    def push(self, t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One group: the (times, rows) kept of samples ``t``, ``v`` (see :meth:`mask`)."""
-        t, v, keep = self.mask(t, v)
-        return t[keep[:, 0]], v[keep[:, 0]]
-
-    def finish(self) -> tuple[np.ndarray, np.ndarray]:
-        """One group: the last sample when it has not been kept yet."""
-        t, v, keep = self.finish_mask()
-        return t[keep[:, 0]], v[keep[:, 0]]
-
-    def finish_mask(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The last sample (times (1,), rows (1, k)) and which groups have not kept it yet."""
         if self.last_v is None:
             return np.zeros(0), np.zeros((0, 0)), np.zeros((0, len(self.starts)), dtype=bool)
@@ -196,7 +186,7 @@ class SeriesStream:
             lo = np.where(finite, block, np.inf).min(axis=0, initial=np.inf)
             hi = np.where(finite, block, -np.inf).max(axis=0, initial=-np.inf)
         self.lo, self.hi = np.minimum(self.lo, lo), np.maximum(self.hi, hi)
-        ts, vs, keep = self.points.mask(t, block[:, self.step_cols])
+        ts, vs, keep = self.points.push(t, block[:, self.step_cols])
         nonzero = np.any(block != 0, axis=0)
         out = []
         for j, e in enumerate(self.entities):
@@ -221,7 +211,7 @@ class SeriesStream:
 
     def finish(self) -> list[tuple[Entity, np.ndarray, np.ndarray]]:
         """The last samples not sent yet, active entities only."""
-        t, v, keep = self.points.finish_mask()
+        t, v, keep = self.points.finish()
         out = []
         for j, e in enumerate(self.entities):
             if self.active[j] and e.stepwise and len(t):

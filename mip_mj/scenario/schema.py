@@ -169,7 +169,7 @@ class Logging(_Strict):
     rerun: bool = True
     npz: bool = False  # also write the trajectory as a NumPy .npz (mip_mj/logs/npz.py)
     pose_period: PositiveFloat = 0.01  # s between 3D poses (/tf, Rerun 3D); data series log every control step
-    mcap_compression: Literal["lz4", "zstd"] = "lz4"  # MCAP chunks: lz4 3x faster, zstd files 20 % smaller
+    mcap_compression: Literal["lz4", "zstd"] = "lz4"  # MCAP chunks: lz4 3x faster, zstd files 12 % smaller
 
 
 class Sweep(_Strict):
