@@ -10,13 +10,13 @@ without a Python call per message.
 
 from __future__ import annotations
 
-import zlib
 from dataclasses import dataclass, field
 
 import lz4.frame
 import numpy as np
 import zstandard
 from mcap.opcode import Opcode
+from zlib_ng.zlib_ng import crc32  # the stdlib zlib's values, ~10x as fast here (README, "Performance")
 
 from mip_mj.logs import mcap_layout, mcap_tf
 from mip_mj.logs.mcap_protobuf import FlatLayout
@@ -67,7 +67,7 @@ class Chunk:
 
     def compress(self, compressor: Compressor) -> Chunk:
         """Compress the records and take their CRC-32."""
-        self.data, self.uncompressed_crc = compressor.compress(self.records.data), zlib.crc32(self.records.data)
+        self.data, self.uncompressed_crc = compressor.compress(self.records.data), crc32(self.records.data)
         self.compression = compressor.name
         return self
 

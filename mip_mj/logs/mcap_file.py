@@ -11,7 +11,6 @@ file is only ever appended to.
 from __future__ import annotations
 
 import struct
-import zlib
 from typing import BinaryIO
 
 from mcap.data_stream import RecordBuilder
@@ -33,7 +32,7 @@ from mcap.records import (
 )
 from mcap.writer import MCAP0_MAGIC
 
-from mip_mj.logs.mcap_chunk import Chunk
+from mip_mj.logs.mcap_chunk import Chunk, crc32
 
 
 def serialize(*records: McapRecord) -> bytes:
@@ -64,7 +63,7 @@ class McapFile:
         at = self.pos
         self.stream.write(data)
         self.pos += len(data)
-        self.crc = zlib.crc32(data, self.crc)
+        self.crc = crc32(data, self.crc)
         return at
 
     def schema(self, name: str, encoding: str, data: bytes) -> int:
@@ -134,7 +133,7 @@ class McapFile:
         summary += serialize(*offsets)
         # the footer's CRC covers the summary and the footer's fields up to the CRC itself
         footer_head = struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start, offset_start)
-        crc = zlib.crc32(footer_head, zlib.crc32(summary))
+        crc = crc32(footer_head, crc32(summary))
         self._write(summary + serialize(Footer(summary_start=summary_start, summary_offset_start=offset_start,
                                                summary_crc=crc)) + MCAP0_MAGIC)
 

@@ -34,6 +34,13 @@ def _put(out, at, value, nbytes):
 
 
 @cached_njit()
+def _copy8(out, at, src, i, j):
+    """The 8 bytes ``src[i, 8 j : 8 j + 8]`` at ``out[at]`` (one unaligned 8-byte move once compiled)."""
+    for b in range(8):
+        out[at + b] = src[i, 8 * j + b]
+
+
+@cached_njit()
 def _varint(out, at, value):
     """``value`` (uint64) as a protobuf varint at ``out[at]``; returns the bytes written."""
     n = 0
@@ -49,9 +56,10 @@ def _varint(out, at, value):
 
 
 @cached_njit()
-def _lay_out(out, head, row, row_channel_at, row_value_at, values, ns, seq,
-             pose_at, tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at, tf_values, row_offsets, tf_offsets):
-    """Fill ``out`` (see :func:`lay_out`); ``values`` and ``tf_values`` are the doubles' bit patterns."""
+def _lay_out(out, head, row, row_channel_at, row_value_at, value_bytes, ns, ns_bytes, seq_bytes,
+             pose_at, tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at, tf_bytes, row_offsets, tf_offsets):
+    """Fill ``out`` (see :func:`lay_out`); ``value_bytes`` (n, 8 values), ``ns_bytes`` (n, 8),
+    ``seq_bytes`` (n, 4) and ``tf_bytes`` (poses, 8 × frames × 7) are little-endian bytes."""
     out[:len(head)] = head
     pos = len(head)
     width, channels, frames = len(row), len(row_channel_at), len(tf_tail_len)
@@ -62,11 +70,12 @@ def _lay_out(out, head, row, row_channel_at, row_value_at, values, ns, seq,
         for c in range(channels):
             at = pos + row_channel_at[c]
             row_offsets[i, c] = at
-            _put(out, at + 11, np.uint64(seq[i]), 4)
-            _put(out, at + 15, t, 8)
-            _put(out, at + 23, t, 8)
+            for b in range(4):
+                out[at + 11 + b] = seq_bytes[i, b]
+            _copy8(out, at + 15, ns_bytes, i, 0)
+            _copy8(out, at + 23, ns_bytes, i, 0)
         for v in range(len(row_value_at)):
-            _put(out, pos + row_value_at[v], values[i, v], 8)
+            _copy8(out, pos + row_value_at[v], value_bytes, i, v)
         pos += width
         if k < len(pose_at) and pose_at[k] == i:
             sec, nsec = t // np.uint64(1_000_000_000), t % np.uint64(1_000_000_000)
@@ -88,7 +97,7 @@ def _lay_out(out, head, row, row_channel_at, row_value_at, values, ns, seq,
                 p += 4 + sl + nl
                 out[p:p + tf_tail_len[f]] = tf_tail[f, :tf_tail_len[f]]
                 for v in range(tf_value_at.shape[1]):
-                    _put(out, p + tf_value_at[f, v], tf_values[k, f, v], 8)
+                    _copy8(out, p + tf_value_at[f, v], tf_bytes, k, f * tf_value_at.shape[1] + v)
                 p += tf_tail_len[f]
                 _put(out, at + 1, np.uint64(p - at - PREFIX), 8)
                 pos = p
@@ -116,9 +125,11 @@ def lay_out(head: np.ndarray, row: np.ndarray, row_channel_at: np.ndarray, row_v
     out = np.empty(len(head) + n * len(row) + tf_size, np.uint8)
     row_offsets = np.empty((n, len(row_channel_at)), np.int64)
     tf_offsets = np.empty(len(pose_at) * frames, np.int64)
-    bits = np.ascontiguousarray(values, "<f8").view(np.uint64)
-    tf_bits = np.ascontiguousarray(tf_values, "<f8").view(np.uint64)
-    end = _lay_out(out, head, row, row_channel_at, row_value_at, bits, ns.astype(np.int64), seq.astype(np.int64),
-                   pose_at.astype(np.int64), tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at, tf_bits,
-                   row_offsets, tf_offsets)
+    value_bytes = np.ascontiguousarray(values, "<f8").view(np.uint8)
+    tf_bytes = np.ascontiguousarray(tf_values, "<f8").reshape(len(tf_values), -1 if len(tf_values) else 0).view(np.uint8)
+    ns_bytes = np.ascontiguousarray(ns, "<u8").view(np.uint8).reshape(n, 8)
+    seq_bytes = np.ascontiguousarray(seq, "<u4").view(np.uint8).reshape(n, 4)
+    end = _lay_out(out, head, row, row_channel_at, row_value_at, value_bytes, ns.astype(np.int64), ns_bytes,
+                   seq_bytes, pose_at.astype(np.int64), tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at,
+                   tf_bytes, row_offsets, tf_offsets)
     return out[:end], row_offsets, tf_offsets

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import io
 import struct
-import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import IO
@@ -28,7 +27,7 @@ from mcap.records import Attachment, Channel, Metadata, Schema
 from mcap.records import Chunk as ChunkRecord
 from mcap.writer import MCAP0_MAGIC
 
-from mip_mj.logs.mcap_chunk import HEADER, INDEX_ENTRY, PREFIX
+from mip_mj.logs.mcap_chunk import HEADER, INDEX_ENTRY, PREFIX, crc32
 
 MAX_RECORD = 1 << 32  # bytes; a longer record length is a corrupt file, not a reason to allocate
 
@@ -88,7 +87,7 @@ def _decompress(rec: ChunkRecord) -> bytes:
             raise McapError(f"chunk compression {rec.compression!r} not supported")
     except (zstandard.ZstdError, RuntimeError) as e:  # lz4.frame raises RuntimeError
         raise McapError(f"corrupt chunk: {e}") from None
-    if len(data) != rec.uncompressed_size or (rec.uncompressed_crc and zlib.crc32(data) != rec.uncompressed_crc):
+    if len(data) != rec.uncompressed_size or (rec.uncompressed_crc and crc32(data) != rec.uncompressed_crc):
         raise McapError("corrupt chunk: its size or CRC does not match")
     return data
 

@@ -87,24 +87,24 @@ class RerunSink:
             _geoms(rec, model, b, self.wheels[-1][0])
         self.declared: set[str] = set()
         self.poses: list[tuple[np.ndarray, np.ndarray]] = []  # (times, qpos) taken, not yet sent
-        self.held: dict[Entity, list[tuple[np.ndarray, np.ndarray]]] = {}  # the series' points, not yet sent
+        self.held: list[tuple[np.ndarray, np.ndarray]] = []  # (times, the series' block) taken, not yet sent
         self.n_held = 0
 
     def __call__(self, chunk: Trajectory) -> None:
-        """Take the poses and the series' points of ``chunk`` (copies: a streamed episode reuses
+        """Take the poses and the series' columns of ``chunk`` (copies: a streamed episode reuses
         its rows); they are sent once :data:`BATCH` samples are held."""
         first = -(-chunk.start // self.pose_every) * self.pose_every - chunk.start  # on the episode's grid
         idx = np.arange(first, chunk.n, self.pose_every)
         if len(idx):
             self.poses.append((chunk.t[idx], chunk.qpos[idx]))
-        for e, t, v in self.series.push(chunk):
-            self.held.setdefault(e, []).append((t, v))
+        self.held.append((chunk.t[: chunk.n].copy(), self.series.block(chunk)))
         self.n_held += chunk.n
         if self.n_held >= BATCH:
             self._send_held()
 
     def _send_held(self) -> None:
-        """The poses and the series' points held, one send per entity."""
+        """The poses and the series' points held, one send per entity (the points chosen from
+        all the samples held at once: :meth:`SeriesStream.push_block`)."""
         rec = self.rec
         if self.poses:
             t, q = (np.concatenate(a) for a in zip(*self.poses, strict=True))
@@ -116,9 +116,10 @@ class RerunSink:
                 rec.send_columns(path, indexes=[times], columns=rr.Transform3D.columns(
                     translation=np.repeat(offset[None, :], len(t), axis=0),
                     quaternion=np.column_stack([z, np.sin(th / 2), z, np.cos(th / 2)])))
-        self._send([(e, np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
-                    for e, parts in self.held.items()], rec)
-        self.poses, self.held, self.n_held = [], {}, 0
+        if self.held:
+            t, block = (np.concatenate(a) for a in zip(*self.held, strict=True))
+            self._send(self.series.push_block(t, block), rec)
+        self.poses, self.held, self.n_held = [], [], 0
 
     def _send(self, points: list[tuple[Entity, np.ndarray, np.ndarray]], rec: rr.RecordingStream) -> None:
         for e, t, v in points:

@@ -178,7 +178,12 @@ class SeriesStream:
     def push(self, chunk: Trajectory) -> list[tuple[Entity, np.ndarray, np.ndarray]]:
         """(entity, times [s], values (m, k)) to send for ``chunk``, active entities only (new
         arrays: none is a view of the chunk)."""
-        t, block = chunk.t[: chunk.n].copy(), self.block(chunk)
+        return self.push_block(chunk.t[: chunk.n].copy(), self.block(chunk))
+
+    def push_block(self, t: np.ndarray, block: np.ndarray) -> list[tuple[Entity, np.ndarray, np.ndarray]]:
+        """The same for samples at times ``t`` [s] (m,) whose :meth:`block` is ``block``: one
+        call for many chunks' samples gives what one call per chunk gives, for a tenth of
+        the per-entity work when ten are pushed at once."""
         if np.isfinite(block).all():  # the ranges: of the finite values
             lo, hi = block.min(axis=0, initial=np.inf), block.max(axis=0, initial=-np.inf)
         else:
