@@ -21,7 +21,7 @@ from typing import Any
 
 from mip_mj import bench_replay, compiled_loop
 from mip_mj.bench_timing import BareStep, best_of
-from mip_mj.episode import Episode, make_controller, simulate
+from mip_mj.episode import DataCache, Episode, make_controller, simulate
 from mip_mj.outcome import evaluate
 from mip_mj.plant import model_spec
 from mip_mj.scenario import Scenario, Sweep, load
@@ -40,12 +40,14 @@ def _noop(x: int) -> int:
 def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 3) -> dict[str, float]:
     """Fastest wall time (s) of each part of a sweep episode over ``seeds`` × ``repeat``:
     the parameter draw, the model compile (``model_spec(...).compile()``, timed on its own),
-    the episode's set-up (``Episode``: that compile again, MjData, trajectory, disturbances,
-    noise, initial state), the compiled loop's disturbance table (``compiled_loop.plan``), the
-    loop itself, the valid trajectory (``Episode.result``) and the outcome (``evaluate``:
-    metrics and verdict); ``bare_us``: the fastest bare µs/step, timed between the episodes."""
+    the episode's set-up (``Episode``: that compile again, the MjData reused as a worker
+    reuses it, trajectory, disturbances, noise, initial state), the compiled loop's
+    disturbance table (``compiled_loop.plan``), the loop itself, the valid trajectory
+    (``Episode.result``) and the outcome (``evaluate``: metrics and verdict); ``bare_us``:
+    the fastest bare µs/step, timed between the episodes."""
     best = dict.fromkeys((*PARTS, "bare_us"), float("inf"))
     ctrl = make_controller(episode_scenario(sc, sc.sweep or Sweep(), seeds[0], None)[0])
+    cache = DataCache()
     for _ in range(repeat):
         for seed in seeds:
             best["bare_us"] = min(best["bare_us"], bare.loop_us())
@@ -58,7 +60,7 @@ def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 
             lap()
             model_spec(params).compile()
             lap()
-            ep = Episode(ep_sc, params, seed)
+            ep = Episode(ep_sc, params, seed, data_cache=cache)
             lap()
             ctrl.reset()
             ep.record_signals(ctrl.signal_names)
@@ -72,6 +74,7 @@ def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 
             lap()
             evaluate(ep_sc, traj)
             lap()
+            cache.give(ep.data)
             for name, (a, b) in zip(PARTS, itertools.pairwise(laps), strict=True):
                 best[name] = min(best[name], b - a)
     return best

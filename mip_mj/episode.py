@@ -24,13 +24,13 @@ import numpy as np
 
 from mip_mj import compiled_loop, controllers
 from mip_mj.disturbance import Disturbances
-from mip_mj.episode_setup import Seeds, episode_params, make_controller, reference_table
+from mip_mj.episode_setup import DataCache, Seeds, episode_params, make_controller, reference_table
 from mip_mj.params import MipParams
 from mip_mj.plant import MODEL_PATH, StateMap, model_spec
 from mip_mj.scenario import Scenario
 from mip_mj.trajectory import STATE_NAMES, WINDOW_FIELDS, Trajectory
 
-__all__ = ["ChunkSink", "Episode", "Seeds", "episode_params", "make_controller", "python_stepper",
+__all__ = ["ChunkSink", "DataCache", "Episode", "Seeds", "episode_params", "make_controller", "python_stepper",
            "reference_table", "simulate"]
 
 
@@ -54,7 +54,7 @@ class Episode:
     """
 
     def __init__(self, scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
-                 keep_mjcf: bool = False, window: int | None = None) -> None:
+                 keep_mjcf: bool = False, window: int | None = None, data_cache: DataCache | None = None) -> None:
         seed = scenario.seed if seed is None else seed
         params = episode_params(scenario, seed) if params is None else params
         seeds = Seeds.from_seed(seed)
@@ -65,7 +65,7 @@ class Episode:
         for actuator in spec.actuators:  # the model's motors saturate where the loop does
             actuator.ctrlrange = [-scenario.actuator.torque_limit, scenario.actuator.torque_limit]
         self.model = model = spec.compile()
-        self.data = mujoco.MjData(model)
+        self.data = mujoco.MjData(model) if data_cache is None else data_cache.take(model)
         self.smap = StateMap(model)
         self.ratio = round(sim.control_period / sim.timestep)
         self.n_ctrl = n_ctrl = round(sim.duration / sim.control_period)
@@ -220,7 +220,7 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
              sink: ChunkSink | None = None, chunk_seconds: float = 1.0,
              on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None,
              controller: controllers.Controller | None = None, keep_on_interrupt: bool = False,
-             stream: bool = False) -> Trajectory:
+             stream: bool = False, data_cache: DataCache | None = None) -> Trajectory:
     """Run one episode. ``params`` defaults to :func:`episode_params`; ``seed`` to the
     scenario's; ``controller`` to :func:`make_controller` (pass one already built to build it
     only once). Falls and divergence end the episode early with ``status``/``reason``.
@@ -230,6 +230,8 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     With ``stream``, memory stays bounded: the per-sample arrays but t, state and u are held
     for one chunk only, and the result holds only those three (:meth:`Trajectory.kept`: what
     the verdict and the summary need); the chunks the sink receives are the same samples.
+    ``data_cache``: where a process that runs one episode at a time keeps its MjData between
+    episodes (:class:`mip_mj.episode_setup.DataCache`; a sweep worker).
     Asked for, not implied by a sink: a caller that watches the chunks may still want the
     whole trajectory back. Built-in controllers run on the compiled loop
     (:mod:`mip_mj.compiled_loop`, the same samples bit for bit) unless ``MIP_MJ_PYTHON_LOOP=1``
@@ -238,7 +240,19 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     A controller that raises or returns a bad value ends it with status ``error``; with
     ``keep_on_interrupt``, Ctrl-C (KeyboardInterrupt) ends it with status ``interrupted``."""
     every = max(1, round(chunk_seconds / scenario.sim.control_period))
-    ep = Episode(scenario, params, seed, keep_mjcf=on_model is not None, window=every if stream else None)
+    ep = Episode(scenario, params, seed, keep_mjcf=on_model is not None, window=every if stream else None,
+                 data_cache=data_cache)
+    try:
+        return _run(ep, scenario, sink, every, on_model, controller, keep_on_interrupt)
+    finally:
+        if data_cache is not None:
+            data_cache.give(ep.data)
+
+
+def _run(ep: Episode, scenario: Scenario, sink: ChunkSink | None, every: int,
+         on_model: Callable[[mujoco.MjModel, Trajectory], None] | None,
+         controller: controllers.Controller | None, keep_on_interrupt: bool) -> Trajectory:
+    """:func:`simulate`'s episode ``ep`` driven to its end, chunk by chunk."""
     ctrl = make_controller(scenario) if controller is None else controller
     ctrl.reset()
     ep.record_signals(ctrl.signal_names)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from mip_mj import controllers
@@ -24,6 +25,29 @@ class Seeds:
     @classmethod
     def from_seed(cls, seed: int) -> Seeds:
         return cls(*np.random.SeedSequence(seed).spawn(3))
+
+
+class DataCache:
+    """One MjData kept between the episodes of a process that runs them one at a time (a sweep
+    worker). ``mujoco.MjData(model)`` costs ~0.5 ms in the bindings, whatever the model; a
+    model of the same structure (MuJoCo's ``signature``: a draw changes values, never sizes)
+    takes the last one back reset by ``mj_resetData``, the state a new one starts in (the same
+    samples bit for bit: tests/test_sweep_reuse.py)."""
+
+    def __init__(self) -> None:
+        self.data: mujoco.MjData | None = None
+
+    def take(self, model: mujoco.MjModel) -> mujoco.MjData:
+        """An MjData for ``model`` in its initial state, now the caller's until :meth:`give`."""
+        data, self.data = self.data, None
+        if data is None or data.signature != model.signature:
+            return mujoco.MjData(model)
+        mujoco.mj_resetData(model, data)
+        return data
+
+    def give(self, data: mujoco.MjData) -> None:
+        """Keep ``data`` for the next episode (its caller is done with it)."""
+        self.data = data
 
 
 def episode_params(scenario: Scenario, seed: int) -> MipParams:

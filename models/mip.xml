@@ -54,8 +54,10 @@
   </default>
 
   <asset>
+    <!-- 128 px: each 0.5 m square 64 px wide. 512 px (786 kB of texels) was a third of a
+         compile, 0.34 ms, paid by every sweep episode. -->
     <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.3 0.4 0.5"
-             width="512" height="512"/>
+             width="128" height="128"/>
     <material name="grid" texture="grid" texrepeat="1 1" texuniform="true"/>
   </asset>
 

@@ -126,7 +126,8 @@ def lay_out(head: np.ndarray, row: np.ndarray, row_channel_at: np.ndarray, row_v
     row_offsets = np.empty((n, len(row_channel_at)), np.int64)
     tf_offsets = np.empty(len(pose_at) * frames, np.int64)
     value_bytes = np.ascontiguousarray(values, "<f8").view(np.uint8)
-    tf_bytes = np.ascontiguousarray(tf_values, "<f8").reshape(len(tf_values), -1 if len(tf_values) else 0).view(np.uint8)
+    per_pose = int(np.prod(tf_values.shape[1:]))  # frames × 7 doubles
+    tf_bytes = np.ascontiguousarray(tf_values, "<f8").reshape(len(tf_values), per_pose).view(np.uint8)
     ns_bytes = np.ascontiguousarray(ns, "<u8").view(np.uint8).reshape(n, 8)
     seq_bytes = np.ascontiguousarray(seq, "<u4").view(np.uint8).reshape(n, 4)
     end = _lay_out(out, head, row, row_channel_at, row_value_at, value_bytes, ns.astype(np.int64), ns_bytes,

@@ -13,7 +13,7 @@ import time
 from typing import Any
 
 from mip_mj.controllers import Controller
-from mip_mj.episode import make_controller, simulate
+from mip_mj.episode import DataCache, make_controller, simulate
 from mip_mj.outcome import ERROR_MARGIN, evaluate
 from mip_mj.params import TABLE1, MipParams
 from mip_mj.scenario import Scenario, Sweep
@@ -25,6 +25,10 @@ Task = tuple[int, int, Factors]
 
 #: Controllers designed in this process, by what their design depends on (see :func:`designed`).
 _DESIGNED: dict[tuple[str, float, MipParams], Controller] = {}
+
+
+#: The MjData this process's episodes take in turn (a worker runs one episode at a time).
+_DATA = DataCache()
 
 
 def designed(ep: Scenario) -> Controller:
@@ -59,7 +63,7 @@ def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[s
     try:
         # No log sink: the whole episode in one chunk (one compiled call; workers ignore Ctrl-C).
         traj = simulate(ep, params, seed=seed, controller=designed(ep),
-                        chunk_seconds=ep.sim.duration + ep.sim.control_period)
+                        chunk_seconds=ep.sim.duration + ep.sim.control_period, data_cache=_DATA)
         out = evaluate(ep, traj)
         row.update(success=out.success, status=traj.status, reason="; ".join(out.failures), margin=out.margin)
         row.update(out.metrics)

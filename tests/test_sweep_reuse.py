@@ -1,0 +1,64 @@
+"""A sweep worker's episodes share one MjData (mip_mj.episode_setup.DataCache): an episode on
+a reused MjData gives the samples a fresh one gives, bit for bit, whatever ran on it before
+(another draw, a fall, a MuJoCo divergence), and a model of another structure gets its own."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from mip_mj.episode import DataCache, Episode, episode_params, simulate
+from mip_mj.plant import MODEL_PATH
+from mip_mj.scenario import load
+from mip_mj.trajectory import ARRAY_FIELDS
+
+
+def _fresh_state(data, model):
+    """Every array and number of ``data`` as a new MjData of ``model`` has them."""
+    fresh = mujoco.MjData(model)
+    for k in dir(fresh):
+        if k.startswith("_"):
+            continue
+        a, b = getattr(data, k), getattr(fresh, k)
+        if isinstance(b, np.ndarray | int | float):
+            assert np.array_equal(a, b, equal_nan=True), k
+
+
+def _same(a, b):
+    for k in ARRAY_FIELDS:
+        assert np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True), k
+    assert (a.status, a.reason, a.n) == (b.status, b.reason, b.n)
+
+
+@pytest.mark.parametrize("before", ["another draw", "a fall", "a divergence"])
+def test_an_episode_on_a_reused_mjdata_is_a_fresh_ones(before):
+    sc = load("robustness", ["sim.duration=2", "disturbances.0.start=0.5"])
+    cache = DataCache()
+    early = ["sim.duration=1", "disturbances.0.start=0.2"]
+    spoil = load("robustness", {"another draw": early, "a fall": [*early, "disturbances.0.magnitude=40"],
+                                "a divergence": [*early, "initial.phi_dot=1e150"]}[before])
+    first = simulate(spoil, episode_params(spoil, 11), seed=11, data_cache=cache)
+    if before != "another draw":
+        assert first.status in ("fallen", "diverged"), first.status
+    held = cache.data
+    assert held is not None
+    model = Episode(sc).model
+    _fresh_state(cache.take(model), model)  # what the last episode left is gone
+    cache.give(held)
+    for seed in (3, 4):
+        reused = simulate(sc, episode_params(sc, seed), seed=seed, data_cache=cache)
+        assert cache.data is held  # the same MjData, taken and given back
+        _same(reused, simulate(sc, episode_params(sc, seed), seed=seed))
+
+
+def test_a_model_of_another_structure_gets_its_own_mjdata(tmp_path):
+    sc = load("robustness", ["sim.duration=0.5", "disturbances.0.start=0.2"])
+    cache = DataCache()
+    ep = Episode(sc, data_cache=cache)
+    cache.give(ep.data)
+    other = tmp_path / "heavier.xml"
+    xml = MODEL_PATH.read_text()
+    other.write_text(xml.replace('<geom name="floor"', '<geom name="wall" type="box" size="0.1 0.1 0.1" '
+                                 'pos="5 0 0.1"/>\n    <geom name="floor"', 1))
+    wider = load("robustness", ["sim.duration=0.5", "disturbances.0.start=0.2", f"robot.model={other}"])
+    ep2 = Episode(wider, data_cache=cache)
+    assert ep2.data is not ep.data and ep2.model.ngeom == ep.model.ngeom + 1
