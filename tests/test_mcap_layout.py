@@ -79,3 +79,15 @@ def test_index_times_are_the_messages_log_times(trajs, tmp_path):
             j += 1
     n = trajs["plain"].n  # 4 numeric channels, 3 frames per pose, a scene per chunk
     assert checked == 4 * n + 3 * len(range(0, n, 7)) + 3
+
+
+def test_the_crc_is_the_standard_librarys():
+    """zlib-ng's crc32 (the writer's and the reader's) gives zlib's CRC-32, whole and chained."""
+    import zlib
+
+    from mip_mj.logs.mcap_chunk import crc32
+
+    data = np.random.default_rng(0).integers(0, 256, 480_001, dtype=np.uint8).tobytes()
+    assert crc32(data) == zlib.crc32(data)
+    assert crc32(data[1000:], crc32(data[:1000])) == zlib.crc32(data)
+    assert crc32(b"") == zlib.crc32(b"") == 0
