@@ -16,8 +16,7 @@ import mip_mj
 from mip_mj.controllers import Controller
 from mip_mj.episode import ChunkSink, episode_params, simulate
 from mip_mj.logs import mcap as mcap_log
-from mip_mj.logs import npz
-from mip_mj.logs import rerun as rerun_log
+from mip_mj.logs import npz, rerun_process
 from mip_mj.outcome import Outcome, evaluate
 from mip_mj.output import release, unique_stem, write_atomic
 from mip_mj.params import MipParams
@@ -106,8 +105,15 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
                     "source": sc.source}}
     mcap = (mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every,
                               compression=sc.logging.mcap_compression) if ".mcap" in files else None)
-    rrd = (rerun_log.RerunSink(files[".rrd"], pose_every, disturbance_windows(sc.disturbances, sc.sim.duration))
-           if ".rrd" in files else None)
+    rrd = None
+    if ".rrd" in files:
+        windows = disturbance_windows(sc.disturbances, sc.sim.duration)
+        if rerun_process.available():  # the recording written by a second process, off the loop's core
+            rrd = rerun_process.RerunProcess(files[".rrd"], pose_every, windows)
+        else:
+            from mip_mj.logs.rerun import RerunSink  # imported only here: the recorder's fork comes before rerun
+
+            rrd = RerunSink(files[".rrd"], pose_every, windows)
     sinks = Sinks([s for s in (mcap, rrd) if s is not None])
     try:
         traj = simulate(sc, params, sink=Uninterrupted(sinks) if sinks.sinks else None,

@@ -1,0 +1,137 @@
+"""The Rerun recorder process (mip_mj/logs/rerun_process.py): what crosses the pipe is the
+chunk, exactly; a run's recording written by it holds what the sink in the run's process
+writes; Ctrl-C to the whole process group, a SIGKILL of the run and a failing recorder each
+end as they should. The recorder needs a run's process that has not imported rerun (this one
+has), so the runs are subprocesses."""
+
+import copy
+import os
+import re
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+
+from mip_mj.episode import simulate
+from mip_mj.logs import mcap as mcap_log
+from mip_mj.logs import rerun_process
+from mip_mj.scenario import load
+
+ROOT = Path(__file__).resolve().parent.parent
+RERUN = str(Path(sys.executable).with_name("rerun"))
+RUN = [sys.executable, "-m", "mip_mj.run", "disturbance"]
+
+
+def _stats(rrd: Path) -> tuple[set[str], str]:
+    """The entities of a recording and its row count (``rerun rrd stats``)."""
+    txt = subprocess.run([RERUN, "rrd", "stats", str(rrd)], capture_output=True, text=True).stdout
+    entities = {w.rstrip(":") for w in txt.split() if w.startswith(("/world", "/plots", "/events"))}
+    return entities, re.search(r"num_rows = ([^\n]+)", txt).group(1)
+
+
+def _verifies(rrd: Path) -> bool:
+    return subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True).returncode == 0
+
+
+def _wait_for(predicate, timeout=60.0):
+    end = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < end, "timed out waiting"
+        time.sleep(0.05)
+
+
+def test_a_chunk_crosses_the_pipe_exactly():
+    chunks = []
+    sc = load("disturbance", ["sim.duration=2.5", "disturbances.0.start=1", "sensor_noise.std={phi: 0.001}"])
+    simulate(sc, sink=lambda c: chunks.append(copy.deepcopy(c)), stream=True)
+    template = chunks[0]
+    columns = rerun_process.columns_of(template)
+    for chunk in chunks:  # 1000, 1000 and the last 501 samples
+        piece = rerun_process.unpack(*(bytes(b) for b in rerun_process.pack(chunk, columns)), template, columns)
+        assert (piece.n, piece.start, piece.signal_names) == (chunk.n, chunk.start, chunk.signal_names)
+        for f in rerun_process.FIELDS:
+            assert np.array_equal(getattr(piece, f), getattr(chunk, f)[:chunk.n]), f
+    assert [c.start for c in chunks] == [0, 1000, 2000]
+
+
+def test_a_fresh_run_process_uses_the_recorder():
+    code = "import mip_mj.run, mip_mj.logs.rerun_process as r; print(r.available())"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "True"
+    env = {**os.environ, "MIP_MJ_RERUN_IN_PROCESS": "1"}
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env).stdout.strip() == \
+        "False"
+
+
+def test_the_recorders_recording_is_the_in_process_sinks(tmp_path):
+    for name, extra in (("recorder", {}), ("in_process", {"MIP_MJ_RERUN_IN_PROCESS": "1"})):
+        r = subprocess.run([*RUN, "--set", "sim.duration=12", "--out", str(tmp_path / name)], capture_output=True,
+                           text=True, env={**os.environ, **extra})
+        assert r.returncode == 0, r.stderr
+    a, b = (next((tmp_path / name).glob("*.rrd")) for name in ("recorder", "in_process"))
+    assert _verifies(a) and _verifies(b)
+    assert _stats(a) == _stats(b)
+    assert len(_stats(a)[0]) > 20
+
+
+def test_ctrl_c_to_the_whole_process_group_ends_the_run_and_its_recording(tmp_path):
+    """A terminal's Ctrl-C reaches the recorder too: it ignores it and finishes the recording."""
+    proc = subprocess.Popen([*RUN, "--set", "sim.duration=300", "--out", str(tmp_path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    _wait_for(lambda: any(p.stat().st_size > 50_000 for p in tmp_path.glob(".*.mcap.part-*")))
+    os.killpg(proc.pid, signal.SIGINT)
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    rrd = next(tmp_path.glob("*.rrd"))
+    assert _verifies(rrd) and not list(tmp_path.glob(".*part*"))
+
+
+def test_a_killed_run_leaves_the_recording_of_what_it_handed_on(tmp_path):
+    proc = subprocess.Popen([*RUN, "--set", "sim.duration=300", "--out", str(tmp_path)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _wait_for(lambda: any(p.stat().st_size > 500_000 for p in tmp_path.glob(".*.mcap.part-*")))
+    proc.kill()  # the run only: its recorder sees the pipe close
+    proc.wait()
+    _wait_for(lambda: list(tmp_path.glob("*.rrd")))  # the recorder finishes what it has
+    rrd = next(tmp_path.glob("*.rrd"))
+    assert _verifies(rrd)
+    assert not list(tmp_path.glob(".*.rrd.part-*"))
+    part = next(tmp_path.glob(".*.mcap.part-*"))  # the MCAP stays the unfinished log it was
+    assert not mcap_log.read(part).complete
+
+
+FAILING = textwrap.dedent("""
+    import sys
+    import mip_mj.logs.rerun_process as rp
+    from mip_mj import run
+    record = rp._record
+
+    def failing(*args):  # runs in the recorder: its sink fails at the third chunk, as on a full disk
+        import mip_mj.logs.rerun as rerun_log
+        call, calls = rerun_log.RerunSink.__call__, []
+
+        def full(sink, chunk):
+            calls.append(1)
+            if len(calls) == 3:
+                raise OSError(28, "No space left on device")
+            call(sink, chunk)
+
+        rerun_log.RerunSink.__call__ = full
+        record(*args)
+
+    rp._record = failing
+    sys.exit(run.main(sys.argv[1:]))
+""")
+
+
+def test_a_failing_recorder_fails_the_run_and_leaves_nothing(tmp_path):
+    r = subprocess.run([sys.executable, "-c", FAILING, "disturbance", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 3, r.stderr
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "[Errno 28] No space left on device" in lines[0], r.stderr
+    assert list((tmp_path / "o").iterdir()) == []
