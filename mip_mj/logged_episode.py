@@ -9,14 +9,15 @@ import json
 import signal
 import threading
 from pathlib import Path
+from typing import Any
 
 import mujoco
 
 import mip_mj
 from mip_mj.controllers import Controller
 from mip_mj.episode import ChunkSink, episode_params, simulate
+from mip_mj.logs import log_process, npz
 from mip_mj.logs import mcap as mcap_log
-from mip_mj.logs import npz, rerun_process
 from mip_mj.outcome import Outcome, evaluate
 from mip_mj.output import release, unique_stem, write_atomic
 from mip_mj.params import MipParams
@@ -67,11 +68,13 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: Mip
         release(stem)
 
 
-class Sinks:
-    """Several chunk sinks fed alike: opened with the model, each chunk to each, closed or aborted together."""
+class Logs:
+    """An episode's log sinks, the MCAP and the Rerun recording (either may be absent), fed
+    alike: opened with the model, each chunk to each, closed or aborted together."""
 
-    def __init__(self, sinks: list) -> None:
-        self.sinks = sinks
+    def __init__(self, mcap: mcap_log.McapSink | None, rrd: Any = None) -> None:
+        self.mcap, self.rrd = mcap, rrd
+        self.sinks = [s for s in (mcap, rrd) if s is not None]
 
     def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
         for s in self.sinks:
@@ -80,6 +83,19 @@ class Sinks:
     def __call__(self, chunk: Trajectory) -> None:
         for s in self.sinks:
             s(chunk)
+
+    def close(self, result: dict[str, Any]) -> None:
+        """Finish both files (``result``: the MCAP's last metadata record) and move them into place."""
+        if self.mcap is not None:
+            self.mcap.close(result)
+        if self.rrd is not None:
+            self.rrd.close()
+
+    def orphaned(self) -> None:
+        """The run's process died (a log writer process goes on): the MCAP stays the unfinished,
+        recoverable ``.part`` a killed run leaves, every chunk flushed; the recording is finished."""
+        if self.rrd is not None:
+            self.rrd.close()
 
     def abort(self) -> None:
         """Abort every sink, even when one of them raises (the first error is raised after)."""
@@ -105,26 +121,29 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
                     "source": sc.source}}
     mcap = (mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every,
                               compression=sc.logging.mcap_compression) if ".mcap" in files else None)
-    rrd = None
-    if ".rrd" in files:
-        windows = disturbance_windows(sc.disturbances, sc.sim.duration)
-        if rerun_process.available():  # the recording written by a second process, off the loop's core
-            rrd = rerun_process.RerunProcess(files[".rrd"], pose_every, windows)
-        else:
-            from mip_mj.logs.rerun import RerunSink  # imported only here: the recorder's fork comes before rerun
+    windows = disturbance_windows(sc.disturbances, sc.sim.duration)
+
+    def make_logs() -> Logs:
+        rrd = None
+        if ".rrd" in files:
+            from mip_mj.logs.rerun import RerunSink  # here: in a log writer, after its fork
 
             rrd = RerunSink(files[".rrd"], pose_every, windows)
-    sinks = Sinks([s for s in (mcap, rrd) if s is not None])
+        return Logs(mcap, rrd)
+
+    logged = [f for suffix, f in files.items() if suffix in (".mcap", ".rrd")]
+    logs = None
+    if logged:  # written by a second process, off the loop's core, where it can run
+        logs = log_process.LogProcess(make_logs, logged) if log_process.available() else make_logs()
     try:
-        traj = simulate(sc, params, sink=Uninterrupted(sinks) if sinks.sinks else None,
-                        on_model=sinks.open if sinks.sinks else None, controller=controller,
+        traj = simulate(sc, params, sink=Uninterrupted(logs) if logs else None,
+                        on_model=logs.open if logs else None, controller=controller,
                         keep_on_interrupt=True, stream=".npz" not in files)
-        if mcap:
-            mcap.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
-        if rrd:
-            rrd.close()
+        if logs:
+            logs.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
     except BaseException:
-        sinks.abort()
+        if logs:
+            logs.abort()
         raise
     outcome = evaluate(sc, traj)
     record = as_json(sc, traj, outcome, [str(f) for f in files.values()])

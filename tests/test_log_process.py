@@ -1,8 +1,8 @@
-"""The Rerun recorder process (mip_mj/logs/rerun_process.py): what crosses the pipe is the
-chunk, exactly; a run's recording written by it holds what the sink in the run's process
-writes; Ctrl-C to the whole process group, a SIGKILL of the run and a failing recorder each
-end as they should. The recorder needs a run's process that has not imported rerun (this one
-has), so the runs are subprocesses."""
+"""The log writer process (mip_mj/logs/log_process.py): what crosses the pipe is the chunk,
+exactly; the MCAP and the recording it writes hold what the sinks in the run's process write;
+Ctrl-C to the whole process group, a SIGKILL of the run and a failing writer each end as they
+should. The writer needs a run's process that has not imported rerun (this one has), so the
+runs are subprocesses."""
 
 import copy
 import os
@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from mip_mj.episode import simulate
+from mip_mj.logs import log_process
 from mip_mj.logs import mcap as mcap_log
-from mip_mj.logs import rerun_process
 from mip_mj.scenario import load
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -49,36 +49,43 @@ def test_a_chunk_crosses_the_pipe_exactly():
     sc = load("disturbance", ["sim.duration=2.5", "disturbances.0.start=1", "sensor_noise.std={phi: 0.001}"])
     simulate(sc, sink=lambda c: chunks.append(copy.deepcopy(c)), stream=True)
     template = chunks[0]
-    columns = rerun_process.columns_of(template)
+    columns = log_process.columns_of(template)
     for chunk in chunks:  # 1000, 1000 and the last 501 samples
-        piece = rerun_process.unpack(*(bytes(b) for b in rerun_process.pack(chunk, columns)), template, columns)
+        piece = log_process.unpack(*(bytes(b) for b in log_process.pack(chunk, columns)), template, columns)
         assert (piece.n, piece.start, piece.signal_names) == (chunk.n, chunk.start, chunk.signal_names)
-        for f in rerun_process.FIELDS:
+        for f in log_process.FIELDS:
             assert np.array_equal(getattr(piece, f), getattr(chunk, f)[:chunk.n]), f
     assert [c.start for c in chunks] == [0, 1000, 2000]
 
 
-def test_a_fresh_run_process_uses_the_recorder():
-    code = "import mip_mj.run, mip_mj.logs.rerun_process as r; print(r.available())"
+def test_a_fresh_run_process_uses_the_writer():
+    code = "import mip_mj.run, mip_mj.logs.log_process as p; print(p.available())"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.strip() == "True"
-    env = {**os.environ, "MIP_MJ_RERUN_IN_PROCESS": "1"}
+    env = {**os.environ, "MIP_MJ_LOGS_IN_PROCESS": "1"}
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env).stdout.strip() == \
         "False"
 
 
-def test_the_recorders_recording_is_the_in_process_sinks(tmp_path):
-    for name, extra in (("recorder", {}), ("in_process", {"MIP_MJ_RERUN_IN_PROCESS": "1"})):
+def test_the_writers_logs_are_the_in_process_sinks(tmp_path):
+    for name, extra in (("writer", {}), ("in_process", {"MIP_MJ_LOGS_IN_PROCESS": "1"})):
         r = subprocess.run([*RUN, "--set", "sim.duration=12", "--out", str(tmp_path / name)], capture_output=True,
                            text=True, env={**os.environ, **extra})
         assert r.returncode == 0, r.stderr
-    a, b = (next((tmp_path / name).glob("*.rrd")) for name in ("recorder", "in_process"))
+    a, b = (next((tmp_path / name).glob("*.rrd")) for name in ("writer", "in_process"))
     assert _verifies(a) and _verifies(b)
     assert _stats(a) == _stats(b)
     assert len(_stats(a)[0]) > 20
+    la, lb = (mcap_log.read(next((tmp_path / name).glob("*.mcap"))) for name in ("writer", "in_process"))
+    assert la.complete and lb.complete and set(la.topics) == set(lb.topics)
+    for topic in la.topics:  # every message, exactly (the files differ in their wall-clock origin)
+        assert la.topics[topic].keys() == lb.topics[topic].keys()
+        for k in la.topics[topic]:
+            assert np.array_equal(la.topics[topic][k], lb.topics[topic][k], equal_nan=True), (topic, k)
+    assert la.metadata["result"] == lb.metadata["result"] and la.attachments == lb.attachments
 
 
 def test_ctrl_c_to_the_whole_process_group_ends_the_run_and_its_recording(tmp_path):
-    """A terminal's Ctrl-C reaches the recorder too: it ignores it and finishes the recording."""
+    """A terminal's Ctrl-C reaches the writer too: it ignores it, and finishes the logs once the run closes them."""
     proc = subprocess.Popen([*RUN, "--set", "sim.duration=300", "--out", str(tmp_path)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     _wait_for(lambda: any(p.stat().st_size > 50_000 for p in tmp_path.glob(".*.mcap.part-*")))
@@ -88,29 +95,33 @@ def test_ctrl_c_to_the_whole_process_group_ends_the_run_and_its_recording(tmp_pa
     assert "Traceback" not in err
     rrd = next(tmp_path.glob("*.rrd"))
     assert _verifies(rrd) and not list(tmp_path.glob(".*part*"))
+    log = mcap_log.read(next(tmp_path.glob("*.mcap")))
+    assert log.complete and log.metadata["result"]["status"] == "interrupted"
 
 
 def test_a_killed_run_leaves_the_recording_of_what_it_handed_on(tmp_path):
     proc = subprocess.Popen([*RUN, "--set", "sim.duration=300", "--out", str(tmp_path)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     _wait_for(lambda: any(p.stat().st_size > 500_000 for p in tmp_path.glob(".*.mcap.part-*")))
-    proc.kill()  # the run only: its recorder sees the pipe close
+    proc.kill()  # the run only: its writer sees the pipe close
     proc.wait()
-    _wait_for(lambda: list(tmp_path.glob("*.rrd")))  # the recorder finishes what it has
+    _wait_for(lambda: list(tmp_path.glob("*.rrd")))  # the writer finishes the recording of what it has
     rrd = next(tmp_path.glob("*.rrd"))
     assert _verifies(rrd)
     assert not list(tmp_path.glob(".*.rrd.part-*"))
-    part = next(tmp_path.glob(".*.mcap.part-*"))  # the MCAP stays the unfinished log it was
-    assert not mcap_log.read(part).complete
+    part = next(tmp_path.glob(".*.mcap.part-*"))  # the MCAP stays the unfinished, recoverable log it was
+    log = mcap_log.read(part)
+    assert not log.complete and log.topics["/mip/state"]["t"][-1] > 1.0
+    assert not list(tmp_path.glob("*.mcap"))
 
 
 FAILING = textwrap.dedent("""
     import sys
-    import mip_mj.logs.rerun_process as rp
+    import mip_mj.logs.log_process as lp
     from mip_mj import run
-    record = rp._record
+    write = lp._write
 
-    def failing(*args):  # runs in the recorder: its sink fails at the third chunk, as on a full disk
+    def failing(*args):  # runs in the writer: its Rerun sink fails at the third chunk, as on a full disk
         import mip_mj.logs.rerun as rerun_log
         call, calls = rerun_log.RerunSink.__call__, []
 
@@ -121,14 +132,14 @@ FAILING = textwrap.dedent("""
             call(sink, chunk)
 
         rerun_log.RerunSink.__call__ = full
-        record(*args)
+        write(*args)
 
-    rp._record = failing
+    lp._write = failing
     sys.exit(run.main(sys.argv[1:]))
 """)
 
 
-def test_a_failing_recorder_fails_the_run_and_leaves_nothing(tmp_path):
+def test_a_failing_writer_fails_the_run_and_leaves_nothing(tmp_path):
     r = subprocess.run([sys.executable, "-c", FAILING, "disturbance", "--out", str(tmp_path / "o")],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 3, r.stderr
