@@ -125,9 +125,11 @@ def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str,
 
 def table(r: dict[str, Any]) -> str:
     b = r["bare"]["python_loop_us"]
+    h = r["bare_over_the_run_us"]
     lines = [f"machine: {r['machine']['cpu']}, {r['machine']['cores']} cores, Python {r['machine']['python']}, "
              f"MuJoCo {r['machine']['mujoco']}",
-             f"{'what':58s} {'µs/step':>9s} {'steps/s':>10s} {'× bare':>7s}  (bare alongside, µs)",
+             f"{'what':58s} {'µs/step':>9s} {'steps/s':>10s} {'× bare':>7s}  (bare alongside, µs)  "
+             "[× the run's median bare]",
              f"{'bare mj_step, Python loop':58s} {b:9.2f} {1e6 / b:10.0f} {1.0:7.2f}",
              f"{'bare mj_step(m, d, n)':58s} {r['bare']['nstep_us']:9.2f} {1e6 / r['bare']['nstep_us']:10.0f} "
              f"{r['bare']['nstep_us'] / b:7.2f}"]
@@ -138,13 +140,14 @@ def table(r: dict[str, Any]) -> str:
     rows += [("mip_mj.run disturbance 60 s − 5 s, logs off", r["run_without_logs"]),
              ("mip_mj.run disturbance 60 s − 5 s, MCAP + Rerun", r["run_with_logs"]),
              ("sweep episode (robustness.yaml), one worker", r["sweep"])]
+    # The second ratio: against the median of every bare loop of the run, for a figure whose own
+    # bare loops a burst of load hit (then its first ratio is too low, and the two disagree).
     lines += [f"{label:58s} {v['us_per_step']:9.2f} {1e6 / v['us_per_step']:10.0f} {v['ratio_to_bare']:7.2f}"
-              f"  ({v['bare_us']:.2f})" for label, v in rows]
+              f"  ({v['bare_us']:.2f})  [{v['us_per_step'] / h['median']:.2f}]" for label, v in rows]
     lines += sweep_lines(r["sweep"])
     lines += [f"python -m mip_mj.run disturbance, whole process: {r['command_wall_s']:.2f} s (warm numba cache), "
               f"{r['command_first_run_s']:.2f} s (empty cache: the first run after install)",
               f"linear model, H2-SMC, 10 s at 1 kHz: {r['linear_10s_episode_s']:.3f} s"]
-    h = r["bare_over_the_run_us"]
     lines.append(f"the bare loop over this run ({h['loops']} loops): {h['min']:.2f}–{h['max']:.2f} µs/step, median "
                  f"{h['median']:.2f}" + ("; the load moved by more than 15 %: these ratios do not compare with a "
                                          "quiet machine's" if h["median"] > 1.15 * h["min"] else ""))

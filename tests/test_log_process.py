@@ -64,6 +64,8 @@ def test_a_fresh_run_process_uses_the_writer():
     env = {**os.environ, "MIP_MJ_LOGS_IN_PROCESS": "1"}
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env).stdout.strip() == \
         "False"
+    threaded = "import threading, time; threading.Thread(target=time.sleep, args=(60,), daemon=True).start(); " + code
+    assert subprocess.run([sys.executable, "-c", threaded], capture_output=True, text=True).stdout.strip() == "False"
 
 
 def test_the_writers_logs_are_the_in_process_sinks(tmp_path):

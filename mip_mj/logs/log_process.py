@@ -50,10 +50,16 @@ CLOSE = b"close"  # the message that ends the logs (then the result, as JSON)
 
 def available() -> bool:
     """Whether a log writer process can run here: it needs ``fork`` (Linux; macOS's
-    frameworks are not fork-safe), a run's process that has not imported rerun, and not
-    ``MIP_MJ_LOGS_IN_PROCESS=1`` (the sinks in the run's process, as before)."""
-    return (sys.platform == "linux" and "rerun" not in sys.modules
-            and os.environ.get("MIP_MJ_LOGS_IN_PROCESS") != "1")
+    frameworks are not fork-safe) from a process with one thread (a fork copies only the
+    calling thread, and another's locks with it: a sweep's progress-bar monitor, Ray's
+    threads) that has not imported rerun, and not ``MIP_MJ_LOGS_IN_PROCESS=1`` (the sinks in
+    the run's process, as before)."""
+    if sys.platform != "linux" or "rerun" in sys.modules or os.environ.get("MIP_MJ_LOGS_IN_PROCESS") == "1":
+        return False
+    try:
+        return len(os.listdir("/proc/self/task")) == 1
+    except OSError:
+        return False
 
 
 class StoppedError(Exception):
