@@ -21,6 +21,7 @@ import platform
 import shutil
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +35,9 @@ from mip_mj.episode import episode_params, make_controller, simulate
 from mip_mj.exit_codes import Exit, command
 from mip_mj.linear import simulate_linear, state_space
 from mip_mj.logged_episode import run_logged
+from mip_mj.logs import log_process
 from mip_mj.plant import MODEL_PATH
-from mip_mj.scenario import load
+from mip_mj.scenario import Scenario, load
 
 DISTURBANCE, NOMINAL = "disturbance", "nominal"  # shipped scenarios
 
@@ -77,13 +79,24 @@ def replay(duration: float, bare: BareStep) -> dict[str, float]:
                   traj.n - 1)
 
 
+def _logged_s(sc: Scenario, folder: Path, logs: bool) -> float:
+    """Wall time of ``run_logged`` (s) less its wait for the log writer to start (importing rerun
+    and opening the files, ≈0.3 s: a fixed cost whose spread, ±0.1 s, would otherwise swamp
+    the difference of a long and a short run)."""
+    log_process.last_start_s = 0.0
+    t = time.perf_counter()
+    run_logged(sc, folder, mcap=logs, rerun=logs)
+    return time.perf_counter() - t - log_process.last_start_s
+
+
 def whole_run(long: float, short: float, logs: bool, bare: BareStep) -> dict[str, float]:
-    """Per step of ``run_logged`` on the disturbance scenario: a ``long`` run less a ``short`` one."""
+    """Per step of ``run_logged`` on the disturbance scenario: a ``long`` run less a ``short`` one
+    (each less its wait for the log writer's start: :func:`_logged_s`)."""
     folder = Path(tempfile.mkdtemp(prefix="mip-bench-"))
     sc_long, sc_short = (load(DISTURBANCE, [f"sim.duration={dur}"]) for dur in (long, short))
     try:
-        t_long, b1 = paired(lambda: run_logged(sc_long, folder, mcap=logs, rerun=logs), bare, repeat=3)
-        t_short, b2 = paired(lambda: run_logged(sc_short, folder, mcap=logs, rerun=logs), bare, repeat=3)
+        t_long, b1 = paired(lambda: _logged_s(sc_long, folder, logs), bare, repeat=3, own_time=True)
+        t_short, b2 = paired(lambda: _logged_s(sc_short, folder, logs), bare, repeat=3, own_time=True)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     return {"seconds": t_long - t_short, **figure(t_long - t_short, (b1 + b2) / 2, round((long - short) / 0.001))}

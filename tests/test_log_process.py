@@ -50,11 +50,15 @@ def test_a_chunk_crosses_the_pipe_exactly():
     simulate(sc, sink=lambda c: chunks.append(copy.deepcopy(c)), stream=True)
     template = chunks[0]
     columns = log_process.columns_of(template)
-    for chunk in chunks:  # 1000, 1000 and the last 501 samples
-        piece = log_process.unpack(*(bytes(b) for b in log_process.pack(chunk, columns)), template, columns)
-        assert (piece.n, piece.start, piece.signal_names) == (chunk.n, chunk.start, chunk.signal_names)
-        for f in log_process.FIELDS:
-            assert np.array_equal(getattr(piece, f), getattr(chunk, f)[:chunk.n]), f
+    ring = log_process.Ring(columns["qpos"].stop, slots=2)
+    for i, chunk in enumerate(chunks):  # 1000, 1000 and the last 501 samples; through the pipe and a slot
+        piped = np.frombuffer(log_process.pack(chunk, columns).tobytes(), np.float64).reshape(chunk.n, -1)
+        slotted = log_process.pack(chunk, columns, ring.view(i % 2, chunk.n))
+        for block in (piped, slotted):
+            piece = log_process.unpack(chunk.start, block, template, columns)
+            assert (piece.n, piece.start, piece.signal_names) == (chunk.n, chunk.start, chunk.signal_names)
+            for f in log_process.FIELDS:
+                assert np.array_equal(getattr(piece, f), getattr(chunk, f)[:chunk.n]), f
     assert [c.start for c in chunks] == [0, 1000, 2000]
 
 

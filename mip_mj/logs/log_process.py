@@ -8,7 +8,8 @@ writer — before the run's process has imported rerun, whose runtime threads a 
 carry over — which makes the log sinks (importing rerun itself), opens them on the model and
 trajectory it inherited, and says it is ready (≈0.3 s; the run waits for it, as it waited
 for its own import of rerun before). Each chunk is then packed into one float64 block (the
-fields the sinks read) and written to a pipe; the writer unpacks it and feeds its sinks, so
+fields the sinks read) in memory shared with the writer (:class:`Ring`), and where it is
+sent through a pipe; the writer unpacks it and feeds its sinks, so
 the files hold what sinks in the run's process write (tested). :meth:`~LogProcess.close`
 sends the result and waits for the writer to close its sinks.
 
@@ -24,12 +25,13 @@ killed run always left it) and finishes the Rerun recording.
 from __future__ import annotations
 
 import dataclasses
-import fcntl
 import json
+import mmap
 import multiprocessing
 import os
 import signal
 import sys
+import time
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -44,8 +46,12 @@ from mip_mj.trajectory import Trajectory
 FIELDS = ("t", "state", "reference", "u_cmd", "u", "disturbance", "signals", "qpos")
 STOP = (signal.SIGINT, signal.SIGTERM)
 READY_TIMEOUT_S = 60.0
-PIPE_BYTES = 1 << 20  # ~3 one-second chunks in flight: the run never waits on a writer that keeps up
+SLOTS = 16  # chunks in flight: the writer may fall 16 simulated seconds behind before the run waits
+SLOT_ROWS = 1000  # samples a slot holds: one simulated second at 1 kHz (a longer chunk goes through the pipe)
 CLOSE = b"close"  # the message that ends the logs (then the result, as JSON)
+#: How long the last :meth:`LogProcess.open` waited for its writer to be ready, s: a fixed
+#: cost of a logged run, which the bench's per-step figure leaves out (as it does the rest).
+last_start_s = 0.0
 
 
 def available() -> bool:
@@ -77,27 +83,42 @@ def columns_of(traj: Trajectory) -> dict[str, slice]:
     return {f: slice(a, b) for f, a, b in zip(FIELDS, at[:-1], at[1:], strict=True)}
 
 
-def pack(chunk: Trajectory, columns: dict[str, slice]) -> tuple[bytes, np.ndarray]:
-    """A chunk as the writer receives it: (its start and n, int64; its :data:`FIELDS` side
-    by side, float64 (n, columns))."""
+def pack(chunk: Trajectory, columns: dict[str, slice], out: np.ndarray | None = None) -> np.ndarray:
+    """A chunk as the writer receives it: its :data:`FIELDS` side by side, float64 (n,
+    columns), into ``out`` when given."""
     n = chunk.n
-    block = np.empty((n, columns["qpos"].stop))
+    block = np.empty((n, columns["qpos"].stop)) if out is None else out
     for f, c in columns.items():
         block[:, c] = getattr(chunk, f)[:n] if f != "t" else chunk.t[:n, None]
-    return np.array([chunk.start, n], np.int64).tobytes(), block
+    return block
 
 
-def unpack(head: bytes, body: bytes, template: Trajectory, columns: dict[str, slice]) -> Trajectory:
-    """The chunk :func:`pack` packed, as a piece of ``template`` (the episode's trajectory: its
-    records and its other arrays), its arrays views of ``body``."""
-    start, n = (int(v) for v in np.frombuffer(head, np.int64))
-    block = np.frombuffer(body, np.float64).reshape(n, -1)
+def unpack(start: int, block: np.ndarray, template: Trajectory, columns: dict[str, slice]) -> Trajectory:
+    """The chunk :func:`pack` packed (its first sample is the episode's ``start``), as a piece
+    of ``template`` (the episode's trajectory: its records and its other arrays), its arrays
+    views of ``block``."""
     arrays = {f: block[:, c] if f != "t" else block[:, c.start] for f, c in columns.items()}
-    return dataclasses.replace(template, **arrays, n=n, start=start)
+    return dataclasses.replace(template, **arrays, n=len(block), start=start)
 
 
-def _write(make_sinks: Callable[[], Any], model: mujoco.MjModel, traj: Trajectory, chunks: Connection,
-           run_end: Connection, status: Connection) -> None:
+class Ring:
+    """:data:`SLOTS` chunk-sized slots of memory shared with the writer (anonymous and shared,
+    made before the fork): the run packs a chunk into the next free slot and sends the writer
+    only where it is; the writer gives the slot back once its sinks are done with it. The run
+    waits only when every slot is in flight (the writer :data:`SLOTS` seconds behind)."""
+
+    def __init__(self, width: int, rows: int = SLOT_ROWS, slots: int = SLOTS) -> None:
+        self.width, self.rows, self.slots = width, rows, slots
+        self.mem = mmap.mmap(-1, slots * rows * width * 8)
+
+    def view(self, slot: int, n: int) -> np.ndarray:
+        """The first ``n`` rows of ``slot``."""
+        return np.frombuffer(self.mem, np.float64, count=n * self.width,
+                             offset=slot * self.rows * self.width * 8).reshape(n, self.width)
+
+
+def _write(make_sinks: Callable[[], Any], model: mujoco.MjModel, traj: Trajectory, ring: Ring,
+           chunks: Connection, run_end: Connection, freed: Connection, status: Connection) -> None:
     """The writer process: the sinks ``make_sinks()`` fed with every chunk that arrives."""
     run_end.close()  # only the run may hold its end open: its closing without a result is its death
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the run's to handle
@@ -115,11 +136,15 @@ def _write(make_sinks: Callable[[], Any], model: mujoco.MjModel, traj: Trajector
                     if head.startswith(CLOSE):
                         sinks.close(json.loads(head[len(CLOSE):]))
                         break
-                    body = chunks.recv_bytes()
+                    start, n, slot = (int(v) for v in np.frombuffer(head, np.int64))
+                    block = ring.view(slot, n) if slot >= 0 else \
+                        np.frombuffer(chunks.recv_bytes(), np.float64).reshape(n, -1)
                 except (EOFError, OSError):  # the run died (mid-chunk, perhaps): keep what it handed on
                     sinks.orphaned()
                     break
-                sinks(unpack(head, body, traj, columns))
+                sinks(unpack(start, block, traj, columns))
+                if slot >= 0:
+                    freed.send_bytes(b"")  # the slot is the run's again
         except BaseException:
             sinks.abort()
             raise
@@ -143,37 +168,48 @@ class LogProcess:
         """Fork the writer (it inherits the model and the trajectory's layout) and wait until it is ready."""
         ctx = multiprocessing.get_context("fork")
         chunks, self.chunks = ctx.Pipe(duplex=False)
+        self.freed, freed = ctx.Pipe(duplex=False)
         self.status, status = ctx.Pipe(duplex=False)
-        try:
-            fcntl.fcntl(self.chunks.fileno(), fcntl.F_SETPIPE_SZ, PIPE_BYTES)
-        except OSError:  # above this system's pipe-max-size: the default size only makes the run wait more
-            pass
         self.columns = columns_of(traj)
+        self.ring = Ring(self.columns["qpos"].stop)
+        self.sent = self.in_flight = 0
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP)  # no Ctrl-C before the writer ignores it
         try:
-            self.proc = ctx.Process(target=_write, args=(self.make_sinks, model, traj, chunks, self.chunks, status),
-                                    daemon=True)
+            self.proc = ctx.Process(target=_write, args=(self.make_sinks, model, traj, self.ring, chunks, self.chunks,
+                                                         freed, status), daemon=True)
             self.proc.start()
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
-        chunks.close()
-        status.close()
+        for end in (chunks, freed, status):
+            end.close()
+        waited = time.perf_counter()
         if not self.status.poll(READY_TIMEOUT_S):
             self.abort()
             raise RuntimeError("the log writer process did not start")
         if self.status.recv() != ("ready",):
             self.proc.join()
             self._raise()
+        global last_start_s
+        last_start_s = time.perf_counter() - waited
 
     def __call__(self, chunk: Trajectory) -> None:
         """Hand the chunk to the writer (a writer that has failed fails the run here)."""
         if self.proc is None or self.proc.exitcode is not None:
             self._raise()
-        head, block = pack(chunk, self.columns)
+        ring, n = self.ring, chunk.n
         try:
-            self.chunks.send_bytes(head)
-            self.chunks.send_bytes(block)
-        except BrokenPipeError:  # the writer has just ended: its error, not the pipe's, is the run's
+            if n <= ring.rows:
+                while self.in_flight and (self.in_flight == ring.slots or self.freed.poll()):
+                    self.freed.recv_bytes()  # a slot given back (waiting for one only when none is free)
+                    self.in_flight -= 1
+                slot = self.sent % ring.slots
+                pack(chunk, self.columns, ring.view(slot, n))
+                self.chunks.send_bytes(np.array([chunk.start, n, slot], np.int64).tobytes())
+                self.sent, self.in_flight = self.sent + 1, self.in_flight + 1
+            else:  # longer than a slot: through the pipe
+                self.chunks.send_bytes(np.array([chunk.start, n, -1], np.int64).tobytes())
+                self.chunks.send_bytes(pack(chunk, self.columns))
+        except (BrokenPipeError, EOFError):  # the writer has just ended: its error, not the pipe's, is the run's
             self.proc.join()
             self._raise()
 
