@@ -3,9 +3,10 @@ work — the MCAP chunks' lay-out, compression, CRCs and writes, the Rerun serie
 points and sends, Rerun's own encoder threads — shares the core the episode's loop runs on
 (README, "Performance").
 
-:class:`LogProcess` is a chunk sink in the run's process. :meth:`~LogProcess.open` forks the
-writer — before the run's process has imported rerun, whose runtime threads a fork would not
-carry over — which makes the log sinks (importing rerun itself), opens them on the model and
+:class:`LogProcess` is a chunk sink in the run's process. With the first chunk it forks the
+writer — after the run has loaded its compiled loop (numba's machinery is inherited, not set
+up again), before the run's process has imported rerun (whose runtime threads a fork would
+not carry over) — which makes the log sinks (importing rerun itself), opens them on the model and
 trajectory it inherited, and says it is ready (≈0.3 s; the run waits for it, as it waited
 for its own import of rerun before). Each chunk is then packed into one float64 block (the
 fields the sinks read) in memory shared with the writer (:class:`Ring`), and where it is
@@ -163,9 +164,17 @@ class LogProcess:
     def __init__(self, make_sinks: Callable[[], Any], files: list[Path]) -> None:
         self.make_sinks, self.files = make_sinks, files
         self.proc: multiprocessing.process.BaseProcess | None = None
+        self.model: mujoco.MjModel | None = None
 
     def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
+        """Take the model and the trajectory's layout; the writer is forked with the first
+        chunk (:meth:`_start`), once the run has loaded its compiled loop: the writer inherits
+        numba's machinery then, where forked before it would set it up again itself (≈0.3 s)."""
+        self.model, self.traj = model, traj
+
+    def _start(self) -> None:
         """Fork the writer (it inherits the model and the trajectory's layout) and wait until it is ready."""
+        model, traj = self.model, self.traj
         ctx = multiprocessing.get_context("fork")
         chunks, self.chunks = ctx.Pipe(duplex=False)
         self.freed, freed = ctx.Pipe(duplex=False)
@@ -194,7 +203,9 @@ class LogProcess:
 
     def __call__(self, chunk: Trajectory) -> None:
         """Hand the chunk to the writer (a writer that has failed fails the run here)."""
-        if self.proc is None or self.proc.exitcode is not None:
+        if self.proc is None:
+            self._start()
+        if self.proc.exitcode is not None:
             self._raise()
         ring, n = self.ring, chunk.n
         try:
@@ -216,7 +227,8 @@ class LogProcess:
     def close(self, result: dict[str, Any]) -> None:
         """End the logs with ``result`` (the MCAP's last metadata) and wait until the writer
         has closed them (every file linked into place)."""
-        assert self.proc is not None
+        if self.proc is None:  # no chunk (a sink always gets one; this is the empty case)
+            self._start()
         try:
             self.chunks.send_bytes(CLOSE + json.dumps(result).encode())
         except BrokenPipeError:  # it has ended already: its exit code and error say why
