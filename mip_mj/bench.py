@@ -80,13 +80,16 @@ def replay(duration: float, bare: BareStep) -> dict[str, float]:
 
 
 def _logged_s(sc: Scenario, folder: Path, logs: bool) -> float:
-    """Wall time of ``run_logged`` (s) less its wait for the log writer to start (importing rerun
-    and opening the files, ≈0.3 s: a fixed cost whose spread, ±0.1 s, would otherwise swamp
-    the difference of a long and a short run)."""
-    log_process.last_start_s = 0.0
-    t = time.perf_counter()
-    run_logged(sc, folder, mcap=logs, rerun=logs)
-    return time.perf_counter() - t - log_process.last_start_s
+    """Wall time of ``run_logged`` (s) with the run waiting for its log writer to start, less
+    that wait (importing rerun and opening the files, 0.3–0.5 s: a fixed cost whose spread,
+    ±0.1 s, would otherwise swamp the difference of a long and a short run)."""
+    log_process.wait_for_writer, log_process.last_start_s = True, 0.0
+    try:
+        t = time.perf_counter()
+        run_logged(sc, folder, mcap=logs, rerun=logs)
+        return time.perf_counter() - t - log_process.last_start_s
+    finally:
+        log_process.wait_for_writer = False
 
 
 def whole_run(long: float, short: float, logs: bool, bare: BareStep) -> dict[str, float]:

@@ -6,13 +6,12 @@ points and sends, Rerun's own encoder threads — shares the core the episode's 
 :class:`LogProcess` is a chunk sink in the run's process. With the first chunk it forks the
 writer — after the run has loaded its compiled loop (numba's machinery is inherited, not set
 up again), before the run's process has imported rerun (whose runtime threads a fork would
-not carry over) — which makes the log sinks (importing rerun itself), opens them on the model and
-trajectory it inherited, and says it is ready (≈0.3 s; the run waits for it, as it waited
-for its own import of rerun before). Each chunk is then packed into one float64 block (the
-fields the sinks read) in memory shared with the writer (:class:`Ring`), and where it is
-sent through a pipe; the writer unpacks it and feeds its sinks, so
-the files hold what sinks in the run's process write (tested). :meth:`~LogProcess.close`
-sends the result and waits for the writer to close its sinks.
+not carry over) — which makes the log sinks (importing rerun itself) and opens them on the
+model and trajectory it inherited (0.3–0.5 s, while the run goes on). Each chunk is packed
+into one float64 block (the fields the sinks read) in memory shared with the writer
+(:class:`Ring`), and where it is sent through a pipe; the writer unpacks it and feeds its
+sinks, so the files hold what sinks in the run's process write (tested).
+:meth:`~LogProcess.close` sends the result and waits for the writer to close its sinks.
 
 Faults: Ctrl-C reaches the run only (the writer ignores SIGINT; the run ends its episode and
 closes the logs as usual). :meth:`~LogProcess.abort` (the run failing) stops the writer with
@@ -50,8 +49,11 @@ READY_TIMEOUT_S = 60.0
 SLOTS = 16  # chunks in flight: the writer may fall 16 simulated seconds behind before the run waits
 SLOT_ROWS = 1000  # samples a slot holds: one simulated second at 1 kHz (a longer chunk goes through the pipe)
 CLOSE = b"close"  # the message that ends the logs (then the result, as JSON)
-#: How long the last :meth:`LogProcess.open` waited for its writer to be ready, s: a fixed
-#: cost of a logged run, which the bench's per-step figure leaves out (as it does the rest).
+#: Whether the run waits, at its first chunk, until the writer is ready (has imported rerun and
+#: opened the files, 0.3–0.5 s) before it goes on: off, the run simulates on while the writer
+#: starts (the ring holds 16 s); the bench turns it on, so that the writer's start is a fixed
+#: cost, the same in a long run and a short one, and times it (``last_start_s``, s).
+wait_for_writer = False
 last_start_s = 0.0
 
 
@@ -191,6 +193,8 @@ class LogProcess:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
         for end in (chunks, freed, status):
             end.close()
+        if not wait_for_writer:  # the run goes on while the writer starts; the ring holds its first seconds
+            return
         waited = time.perf_counter()
         if not self.status.poll(READY_TIMEOUT_S):
             self.abort()
@@ -251,10 +255,12 @@ class LogProcess:
                 f.with_name(f".{f.name}.part-{pid}").unlink(missing_ok=True)
 
     def _raise(self) -> None:
-        if self.status.poll():
-            name, errno, strerror, text = self.status.recv()
-        else:
-            name, errno, strerror, text = "", None, None, "the log writer process ended without a word"
+        message: tuple = ("ready",)
+        while message == ("ready",) and self.status.poll():
+            message = self.status.recv()
+        if message == ("ready",):
+            message = ("", None, None, "the log writer process ended without a word")
+        name, errno, strerror, text = message
         if errno is not None:
             raise OSError(errno, strerror)
         raise RuntimeError(f"log writer: {name}: {text}" if name else text)
