@@ -167,6 +167,7 @@ class LogProcess:
         self.make_sinks, self.files = make_sinks, files
         self.proc: multiprocessing.process.BaseProcess | None = None
         self.model: mujoco.MjModel | None = None
+        self.traj: Trajectory | None = None
 
     def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
         """Take the model and the trajectory's layout; the writer is forked with the first
@@ -175,7 +176,8 @@ class LogProcess:
         self.model, self.traj = model, traj
 
     def _start(self) -> None:
-        """Fork the writer (it inherits the model and the trajectory's layout) and wait until it is ready."""
+        """Fork the writer (it inherits the model and the trajectory's layout); wait until it is
+        ready only with :data:`wait_for_writer`."""
         model, traj = self.model, self.traj
         ctx = multiprocessing.get_context("fork")
         chunks, self.chunks = ctx.Pipe(duplex=False)
