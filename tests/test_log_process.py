@@ -52,10 +52,10 @@ def test_a_chunk_crosses_the_pipe_exactly():
     columns = log_process.columns_of(template)
     ring = log_process.Ring(columns["qpos"].stop, slots=2)
     for i, chunk in enumerate(chunks):  # 1000, 1000 and the last 501 samples; through the pipe and a slot
-        piped = np.frombuffer(log_process.pack(chunk, columns).tobytes(), np.float64).reshape(chunk.n, -1)
+        piped = np.frombuffer(log_process.pack(chunk, columns).tobytes(), np.float64)
         slotted = log_process.pack(chunk, columns, ring.view(i % 2, chunk.n))
         for block in (piped, slotted):
-            piece = log_process.unpack(chunk.start, block, template, columns)
+            piece = log_process.unpack(chunk.start, chunk.n, block, template, columns)
             assert (piece.n, piece.start, piece.signal_names) == (chunk.n, chunk.start, chunk.signal_names)
             for f in log_process.FIELDS:
                 assert np.array_equal(getattr(piece, f), getattr(chunk, f)[:chunk.n]), f

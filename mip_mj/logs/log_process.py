@@ -8,7 +8,7 @@ writer — after the run has loaded its compiled loop (numba's machinery is inhe
 up again), before the run's process has imported rerun (whose runtime threads a fork would
 not carry over) — which makes the log sinks (importing rerun itself) and opens them on the
 model and trajectory it inherited (0.3–0.5 s, while the run goes on). Each chunk is packed
-into one float64 block (the fields the sinks read) in memory shared with the writer
+into one float64 block (the fields the sinks read, field by field) in memory shared with the writer
 (:class:`Ring`), and where it is sent through a pipe; the writer unpacks it and feeds its
 sinks, so the files hold what sinks in the run's process write (tested).
 :meth:`~LogProcess.close` sends the result and waits for the writer to close its sinks.
@@ -87,21 +87,24 @@ def columns_of(traj: Trajectory) -> dict[str, slice]:
 
 
 def pack(chunk: Trajectory, columns: dict[str, slice], out: np.ndarray | None = None) -> np.ndarray:
-    """A chunk as the writer receives it: its :data:`FIELDS` side by side, float64 (n,
-    columns), into ``out`` when given."""
+    """A chunk as the writer receives it: its :data:`FIELDS` one after the other, each its n
+    rows whole (float64, n × columns values; field by field, so each is one contiguous
+    copy), into ``out`` when given."""
     n = chunk.n
-    block = np.empty((n, columns["qpos"].stop)) if out is None else out
+    block = np.empty(n * columns["qpos"].stop) if out is None else out
     for f, c in columns.items():
-        block[:, c] = getattr(chunk, f)[:n] if f != "t" else chunk.t[:n, None]
+        part = block[n * c.start:n * c.stop]
+        part[:] = chunk.t[:n] if f == "t" else getattr(chunk, f)[:n].reshape(-1)
     return block
 
 
-def unpack(start: int, block: np.ndarray, template: Trajectory, columns: dict[str, slice]) -> Trajectory:
-    """The chunk :func:`pack` packed (its first sample is the episode's ``start``), as a piece
-    of ``template`` (the episode's trajectory: its records and its other arrays), its arrays
-    views of ``block``."""
-    arrays = {f: block[:, c] if f != "t" else block[:, c.start] for f, c in columns.items()}
-    return dataclasses.replace(template, **arrays, n=len(block), start=start)
+def unpack(start: int, n: int, block: np.ndarray, template: Trajectory, columns: dict[str, slice]) -> Trajectory:
+    """The chunk of ``n`` samples :func:`pack` packed (its first sample is the episode's
+    ``start``), as a piece of ``template`` (the episode's trajectory: its records and its other
+    arrays), its arrays views of ``block``."""
+    arrays = {f: block[n * c.start:n * c.stop] if f == "t" else block[n * c.start:n * c.stop].reshape(n, -1)
+              for f, c in columns.items()}
+    return dataclasses.replace(template, **arrays, n=n, start=start)
 
 
 class Ring:
@@ -115,9 +118,8 @@ class Ring:
         self.mem = mmap.mmap(-1, slots * rows * width * 8)
 
     def view(self, slot: int, n: int) -> np.ndarray:
-        """The first ``n`` rows of ``slot``."""
-        return np.frombuffer(self.mem, np.float64, count=n * self.width,
-                             offset=slot * self.rows * self.width * 8).reshape(n, self.width)
+        """The room of ``slot`` for a chunk of ``n`` samples (n × width values)."""
+        return np.frombuffer(self.mem, np.float64, count=n * self.width, offset=slot * self.rows * self.width * 8)
 
 
 def _write(make_sinks: Callable[[], Any], model: mujoco.MjModel, traj: Trajectory, ring: Ring,
@@ -140,12 +142,11 @@ def _write(make_sinks: Callable[[], Any], model: mujoco.MjModel, traj: Trajector
                         sinks.close(json.loads(head[len(CLOSE):]))
                         break
                     start, n, slot = (int(v) for v in np.frombuffer(head, np.int64))
-                    block = ring.view(slot, n) if slot >= 0 else \
-                        np.frombuffer(chunks.recv_bytes(), np.float64).reshape(n, -1)
+                    block = ring.view(slot, n) if slot >= 0 else np.frombuffer(chunks.recv_bytes(), np.float64)
                 except (EOFError, OSError):  # the run died (mid-chunk, perhaps): keep what it handed on
                     sinks.orphaned()
                     break
-                sinks(unpack(start, block, traj, columns))
+                sinks(unpack(start, n, block, traj, columns))
                 if slot >= 0:
                     freed.send_bytes(b"")  # the slot is the run's again
         except BaseException:
