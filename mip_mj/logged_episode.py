@@ -5,9 +5,11 @@ is streamed (:func:`mip_mj.episode.simulate` ``stream``): its memory stays bound
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +29,29 @@ from mip_mj.trajectory import Trajectory
 from mip_mj.windows import disturbance_windows
 
 
+@contextlib.contextmanager
+def stops_deferred() -> Iterator[list[int]]:
+    """Ctrl-C and SIGTERM held while the block runs: the list yielded holds the signals that
+    arrived (the caller raises them when its work is whole). Outside the main thread, where
+    signals are not delivered, it holds nothing."""
+    caught: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield caught
+        return
+    previous = {s: signal.signal(s, lambda signum, _frame: caught.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield caught
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _stopped(caught: list[int]) -> None:
+    if caught:
+        raise KeyboardInterrupt(signal.Signals(caught[0]).name)
+
+
 class Uninterrupted:
     """A chunk sink whose calls Ctrl-C and SIGTERM do not cut: a signal arriving while a chunk
     is written is raised (as KeyboardInterrupt) once the chunk is complete."""
@@ -35,19 +60,9 @@ class Uninterrupted:
         self.sink = sink
 
     def __call__(self, chunk: Trajectory) -> None:
-        if threading.current_thread() is not threading.main_thread():
+        with stops_deferred() as caught:
             self.sink(chunk)
-            return
-        caught: list[int] = []
-        previous = {s: signal.signal(s, lambda signum, _frame: caught.append(signum))
-                    for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            self.sink(chunk)
-        finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
-        if caught:
-            raise KeyboardInterrupt(signal.Signals(caught[0]).name)
+        _stopped(caught)
 
 
 def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: MipParams | None = None,
@@ -139,8 +154,11 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
         traj = simulate(sc, params, sink=Uninterrupted(logs) if logs else None,
                         on_model=logs.open if logs else None, controller=controller,
                         keep_on_interrupt=True, stream=".npz" not in files)
-        if logs:
-            logs.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
+        # the episode is over: a stop while the logs close (the writer finishing, the recording
+        # flushed: up to a second or so for a long run) waits until every file is written
+        with stops_deferred() as stops:
+            if logs:
+                logs.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
     except BaseException:
         if logs:
             logs.abort()
@@ -151,4 +169,5 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
         npz_meta = {**meta, "status": traj.status, "reason": traj.reason}
         write_atomic(files[".npz"], lambda p: npz.write(p, traj, npz_meta))
     write_atomic(files[".json"], lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))
+    _stopped(stops)  # a stop that came while the logs closed: now, with every file whole
     return traj, outcome, record

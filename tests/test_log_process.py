@@ -152,3 +152,33 @@ def test_a_failing_writer_fails_the_run_and_leaves_nothing(tmp_path):
     lines = [line for line in r.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "[Errno 28] No space left on device" in lines[0], r.stderr
     assert list((tmp_path / "o").iterdir()) == []
+
+
+SLOW_CLOSE = textwrap.dedent("""
+    import sys, time
+    import mip_mj.logs.log_process as lp
+    from mip_mj import run
+    close = lp.LogProcess.close
+
+    def slow(self, result):  # the logs take a while to close, as a long run's do
+        print("closing", file=sys.stderr, flush=True)
+        time.sleep(2.0)
+        close(self, result)
+
+    lp.LogProcess.close = slow
+    sys.exit(run.main(sys.argv[1:]))
+""")
+
+
+def test_a_stop_while_the_logs_close_waits_until_every_file_is_written(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_CLOSE, "disturbance", "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    assert proc.stderr.readline().strip() == "closing"
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate(timeout=120)[1]
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    assert {p.suffix for p in tmp_path.iterdir()} == {".json", ".mcap", ".rrd"}  # whole, none a .part
+    assert _verifies(next(tmp_path.glob("*.rrd")))
+    log = mcap_log.read(next(tmp_path.glob("*.mcap")))
+    assert log.complete and log.metadata["result"]["status"] == "ok"  # the episode had ended
