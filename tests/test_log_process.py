@@ -50,7 +50,7 @@ def test_a_chunk_crosses_the_pipe_exactly():
     simulate(sc, sink=lambda c: chunks.append(copy.deepcopy(c)), stream=True)
     template = chunks[0]
     columns = log_process.columns_of(template)
-    ring = log_process.Ring(columns["qpos"].stop, slots=2)
+    ring = log_process.Ring(columns["qpos"].stop, 1000, slots=2)
     for i, chunk in enumerate(chunks):  # 1000, 1000 and the last 501 samples; through the pipe and a slot
         piped = np.frombuffer(log_process.pack(chunk, columns).tobytes(), np.float64)
         slotted = log_process.pack(chunk, columns, ring.view(i % 2, chunk.n))

@@ -47,7 +47,6 @@ FIELDS = ("t", "state", "reference", "u_cmd", "u", "disturbance", "signals", "qp
 STOP = (signal.SIGINT, signal.SIGTERM)
 READY_TIMEOUT_S = 60.0
 SLOTS = 16  # chunks in flight: the writer may fall 16 simulated seconds behind before the run waits
-SLOT_ROWS = 1000  # samples a slot holds: one simulated second at 1 kHz (a longer chunk goes through the pipe)
 CLOSE = b"close"  # the message that ends the logs (then the result, as JSON)
 #: Whether the run waits, at its first chunk, until the writer is ready (has imported rerun and
 #: opened the files, 0.3–0.5 s) before it goes on: off, the run simulates on while the writer
@@ -113,7 +112,7 @@ class Ring:
     only where it is; the writer gives the slot back once its sinks are done with it. The run
     waits only when every slot is in flight (the writer :data:`SLOTS` seconds behind)."""
 
-    def __init__(self, width: int, rows: int = SLOT_ROWS, slots: int = SLOTS) -> None:
+    def __init__(self, width: int, rows: int, slots: int = SLOTS) -> None:
         self.width, self.rows, self.slots = width, rows, slots
         self.mem = mmap.mmap(-1, slots * rows * width * 8)
 
@@ -176,7 +175,7 @@ class LogProcess:
         numba's machinery then, where forked before it would set it up again itself (≈0.3 s)."""
         self.model, self.traj = model, traj
 
-    def _start(self) -> None:
+    def _start(self, rows: int) -> None:
         """Fork the writer (it inherits the model and the trajectory's layout); wait until it is
         ready only with :data:`wait_for_writer`."""
         model, traj = self.model, self.traj
@@ -185,7 +184,7 @@ class LogProcess:
         self.freed, freed = ctx.Pipe(duplex=False)
         self.status, status = ctx.Pipe(duplex=False)
         self.columns = columns_of(traj)
-        self.ring = Ring(self.columns["qpos"].stop)
+        self.ring = Ring(self.columns["qpos"].stop, rows)  # slots the size of the first chunk, as every full one is
         self.sent = self.in_flight = 0
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP)  # no Ctrl-C before the writer ignores it
         try:
@@ -211,7 +210,7 @@ class LogProcess:
     def __call__(self, chunk: Trajectory) -> None:
         """Hand the chunk to the writer (a writer that has failed fails the run here)."""
         if self.proc is None:
-            self._start()
+            self._start(chunk.n)
         if self.proc.exitcode is not None:
             self._raise()
         ring, n = self.ring, chunk.n
@@ -224,7 +223,7 @@ class LogProcess:
                 pack(chunk, self.columns, ring.view(slot, n))
                 self.chunks.send_bytes(np.array([chunk.start, n, slot], np.int64).tobytes())
                 self.sent, self.in_flight = self.sent + 1, self.in_flight + 1
-            else:  # longer than a slot: through the pipe
+            else:  # longer than a slot (not from simulate(), whose chunks all fit): through the pipe
                 self.chunks.send_bytes(np.array([chunk.start, n, -1], np.int64).tobytes())
                 self.chunks.send_bytes(pack(chunk, self.columns))
         except (BrokenPipeError, EOFError):  # the writer has just ended: its error, not the pipe's, is the run's
@@ -235,7 +234,7 @@ class LogProcess:
         """End the logs with ``result`` (the MCAP's last metadata) and wait until the writer
         has closed them (every file linked into place)."""
         if self.proc is None:  # no chunk (a sink always gets one; this is the empty case)
-            self._start()
+            self._start(1)
         try:
             self.chunks.send_bytes(CLOSE + json.dumps(result).encode())
         except BrokenPipeError:  # it has ended already: its exit code and error say why
