@@ -1,6 +1,8 @@
 """``python -m mip_mj.bench [--json] [--quick] [--sweep-1000]``: what the hot path costs, on this machine, in one run.
 
-All figures come from the same compiled Table 1 model: a bare ``mj_step`` loop (and the
+All figures come from the same compiled Table 1 model: a bare ``mj_step`` loop, with
+MuJoCo's profiling timers off as every loop of mip-mj steps (:func:`mip_mj.native.timers_off`;
+a plain loop with the bindings' timers on is shown beside it), (and the
 physics of a closed-loop episode alone: its torques replayed open loop, compiled); the closed loop of each
 controller with logging off, on the compiled loop and on the Python loop; whole
 ``mip_mj.run``s of the disturbance scenario with MCAP + Rerun on (start-up excluded by
@@ -19,6 +21,7 @@ import json
 import os
 import platform
 import shutil
+import statistics
 import sys
 import tempfile
 import time
@@ -105,6 +108,16 @@ def whole_run(long: float, short: float, logs: bool, bare: BareStep) -> dict[str
     return {"seconds": t_long - t_short, **figure(t_long - t_short, (b1 + b2) / 2, round((long - short) / 0.001))}
 
 
+def paired_bare_timers(bare: BareStep, repeat: int = 5) -> dict[str, float]:
+    """The bare loop with MuJoCo's timers as the bindings leave them (on: what a plain
+    ``mj_step`` loop pays) and off (as every loop here steps), medians of alternate runs, µs."""
+    on, off = [], []
+    for _ in range(repeat):
+        on.append(bare.loop_us(timers=True))
+        off.append(bare.loop_us())
+    return {"on_us": statistics.median(on), "off_us": statistics.median(off)}
+
+
 def linear_episode_s() -> float:
     A, B = state_space()
     ctrl = controllers.make("h2smc", A, B, 0.001)
@@ -119,7 +132,8 @@ def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str,
     res: dict[str, Any] = {"machine": {"cpu": cpu_name(),
                                        "cores": os.cpu_count(), "python": platform.python_version(),
                                        "mujoco": mujoco.__version__, "model": str(MODEL_PATH.name)},
-                           "bare": {"python_loop_us": loop_us, "nstep_us": min(bare.nstep_us() for _ in range(3))}}
+                           "bare": {"python_loop_us": loop_us, "nstep_us": min(bare.nstep_us() for _ in range(3)),
+                                    "timers_on": paired_bare_timers(bare)}}
     res["replay"] = replay(dur, bare)
     names = [n for n in controllers.available()
              if not n.startswith("test") and n != "policy"]  # policy: needs a saved file
@@ -141,12 +155,15 @@ def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str,
 
 def table(r: dict[str, Any]) -> str:
     b = r["bare"]["python_loop_us"]
+    on = r["bare"]["timers_on"]
     h = r["bare_over_the_run_us"]
     lines = [f"machine: {r['machine']['cpu']}, {r['machine']['cores']} cores, Python {r['machine']['python']}, "
              f"MuJoCo {r['machine']['mujoco']}",
              f"{'what':58s} {'µs/step':>9s} {'steps/s':>10s} {'× bare':>7s}  (bare alongside, µs)  "
              "[× the run's median bare]",
-             f"{'bare mj_step, Python loop':58s} {b:9.2f} {1e6 / b:10.0f} {1.0:7.2f}",
+             f"{'bare mj_step, Python loop (MuJoCo timers off, as here)':58s} {b:9.2f} {1e6 / b:10.0f} {1.0:7.2f}",
+             f"{'bare mj_step, Python loop, the bindings timers on':58s} {on['on_us']:9.2f} {1e6 / on['on_us']:10.0f} "
+             f"{on['on_us'] / on['off_us']:7.2f}  (off alongside: {on['off_us']:.2f})",
              f"{'bare mj_step(m, d, n)':58s} {r['bare']['nstep_us']:9.2f} {1e6 / r['bare']['nstep_us']:10.0f} "
              f"{r['bare']['nstep_us'] / b:7.2f}"]
     rows = [("h2smc episode's physics alone (replayed open loop, compiled)", r["replay"])]

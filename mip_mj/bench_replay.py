@@ -53,7 +53,8 @@ def replay(sc: Scenario, params: MipParams, seed: int, traj: Trajectory) -> tupl
     m, d = ep.model, ep.data
     body, dofs = compiled_loop.acted_on(ep)
     u = np.ascontiguousarray(traj.u[:periods])
-    t = time.perf_counter()
-    replay_steps((m._address, d._address), d.ctrl, d.qfrc_applied, d.xfrc_applied[body], dofs, u, ep.ratio,
-                 steps, values)
-    return time.perf_counter() - t, ep
+    with native.timers_off():  # as the closed loop steps
+        t = time.perf_counter()
+        replay_steps((m._address, d._address), d.ctrl, d.qfrc_applied, d.xfrc_applied[body], dofs, u, ep.ratio,
+                     steps, values)
+        return time.perf_counter() - t, ep

@@ -3,14 +3,14 @@ step of ``robustness.yaml`` (issue 14's figure), the parts of that cost, and, op
 time of a whole 1,000-episode sweep on two workers.
 
 The per-step figure is the wall time of a worker's whole round of episodes
-(:func:`mip_mj.sweep.run_episode`: the draw, the controller design, which a worker makes once
-for all its episodes, the model compile, the set-up, the loop, the metrics and the row) divided
-by the physics steps simulated, against a bare ``mj_step`` loop timed alternately with it.
+(:func:`mip_mj.sweep.task.run_episodes`, in the batches a worker gets: the draw, the controller
+design, which a worker makes once for all its episodes, the model compile, the set-up, the
+loop, the metrics and the row) divided by the physics steps simulated, against a bare
+``mj_step`` loop timed alternately with it.
 """
 
 from __future__ import annotations
 
-import itertools
 import json
 import subprocess
 import sys
@@ -37,85 +37,104 @@ def _noop(x: int) -> int:
     return x
 
 
+def _batches(seeds: list[int]) -> list[list[int]]:
+    """``seeds`` in the batches a worker gets them in (:data:`mip_mj.sweep.task.BATCH`)."""
+    return [seeds[i:i + task.BATCH] for i in range(0, len(seeds), task.BATCH)]
+
+
 def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 3) -> dict[str, float]:
-    """Fastest wall time (s) of each part of a sweep episode over ``seeds`` × ``repeat``:
-    the parameter draw, the model compile (``model_spec(...).compile()``, timed on its own),
-    the episode's set-up (``Episode``: that compile again, the MjData reused as a worker
-    reuses it, trajectory, disturbances, noise, initial state), the compiled loop's
-    disturbance table (``compiled_loop.plan``), the loop itself, the valid trajectory
-    (``Episode.result``) and the outcome (``evaluate``: metrics and verdict); ``bare_us``:
-    the fastest bare µs/step, timed between the episodes."""
+    """Fastest wall time (s) of each part of a sweep episode over ``seeds`` × ``repeat``, set
+    up as a worker sets up a batch (all its episodes, then the loops, then the verdicts): the
+    parameter draw, the model compile (``model_spec(...).compile()``, timed on its own), the
+    episode's set-up (``Episode``: that compile again, an MjData reused as a worker reuses
+    it, trajectory, disturbances, noise, initial state), the compiled loop's disturbance
+    table (``compiled_loop.plan``), the loop itself, the valid trajectory (``Episode.result``)
+    and the outcome (``evaluate``: metrics and verdict); ``bare_us``: the fastest bare
+    µs/step, timed before each batch."""
     best = dict.fromkeys((*PARTS, "bare_us"), float("inf"))
     ctrl = make_controller(episode_scenario(sc, sc.sweep or Sweep(), seeds[0], None)[0])
-    cache = DataCache()
+    cache = DataCache(keep=task.BATCH)
+    clock = [0.0]
+
+    def lap(name: str) -> None:
+        now = time.perf_counter()
+        best[name] = min(best[name], now - clock[0])
+        clock[0] = now
+
     for _ in range(repeat):
-        for seed in seeds:
+        for batch in _batches(seeds):
             best["bare_us"] = min(best["bare_us"], bare.loop_us())
-            laps: list[float] = [time.perf_counter()]
-
-            def lap(laps: list[float] = laps) -> None:
-                laps.append(time.perf_counter())
-
-            ep_sc, params = episode_scenario(sc, sc.sweep or Sweep(), seed, None)
-            lap()
-            model_spec(params).compile()
-            lap()
-            ep = Episode(ep_sc, params, seed, data_cache=cache)
-            lap()
-            ctrl.reset()
-            ep.record_signals(ctrl.signal_names)
-            pl = compiled_loop.plan(ep, ctrl)
-            if pl is None:
-                raise RuntimeError("the sweep episode does not run on the compiled loop")
-            lap()
-            compiled_loop.stepper(ep, pl)(ep.n_ctrl + 1)
-            lap()
-            traj = ep.result(share=True)  # as simulate() hands it over
-            lap()
-            evaluate(ep_sc, traj)
-            lap()
-            cache.give(ep.data)
-            for name, (a, b) in zip(PARTS, itertools.pairwise(laps), strict=True):
-                best[name] = min(best[name], b - a)
+            episodes = []
+            for seed in batch:
+                clock[0] = time.perf_counter()
+                ep_sc, params = episode_scenario(sc, sc.sweep or Sweep(), seed, None)
+                lap("draw")
+                model_spec(params).compile()
+                lap("model_compile")
+                episodes.append((ep_sc, Episode(ep_sc, params, seed, data_cache=cache)))
+                lap("episode_setup")
+            for ep_sc, ep in episodes:
+                clock[0] = time.perf_counter()
+                ctrl.reset()
+                ep.record_signals(ctrl.signal_names)
+                pl = compiled_loop.plan(ep, ctrl)
+                if pl is None:
+                    raise RuntimeError("the sweep episode does not run on the compiled loop")
+                lap("disturbance_table")
+                compiled_loop.stepper(ep, pl)(ep.n_ctrl + 1)
+                lap("loop")
+                traj = ep.result(share=True)  # as simulate() hands it over
+                lap("result")
+                evaluate(ep_sc, traj)
+                lap("metrics")
+                cache.give(ep.data)
     return best
 
 
 def worker_rounds(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 3
                   ) -> tuple[list[float], float, list[dict[str, Any]]]:
-    """``repeat`` rounds of the episodes ``seeds``, each as a fresh sweep worker runs them (no
-    controller designed yet: the round pays one design, in its first episode), with a bare
-    loop timed before every episode: (each episode's fastest wall time, s; the fastest bare
-    µs/step; the last round's rows). Per episode, not per round, so that a burst of load on
-    this shared machine spoils one episode's sample and not a whole round's."""
-    best, bare_us, rows = [float("inf")] * len(seeds), float("inf"), []
+    """``repeat`` rounds of the episodes ``seeds``, each as a fresh sweep worker runs them, in
+    batches (:func:`mip_mj.sweep.task.run_episodes`; no controller designed yet: the round
+    pays one design, in its first batch), with a bare loop timed before every batch: (each
+    batch's fastest wall time per episode, s, one entry per episode; the fastest bare
+    µs/step; the last round's rows). Per batch, not per round, so that a burst of load on
+    this shared machine spoils one batch's sample and not a whole round's."""
+    batches = _batches(seeds)
+    best, bare_us, rows = [float("inf")] * len(batches), float("inf"), []
     for _ in range(repeat):
         task.forget_designs()
         rows = []
-        for i, seed in enumerate(seeds):
+        for b, batch in enumerate(batches):
             bare_us = min(bare_us, bare.loop_us())
+            tasks = [(seeds.index(seed), seed, None) for seed in batch]
             t = time.perf_counter()
-            rows.append(run_episode(sc, i, seed, None))
-            best[i] = min(best[i], time.perf_counter() - t)
-    return best, min(bare_us, bare.loop_us()), rows
+            rows += list(task.run_episodes(sc, tasks))
+            best[b] = min(best[b], time.perf_counter() - t)
+    per_episode = [best[b] / len(batch) for b, batch in enumerate(batches) for _ in batch]
+    return per_episode, min(bare_us, bare.loop_us()), rows
 
 
 def episode_and_physics_s(sc: Scenario, seeds: list[int], repeat: int = 3) -> tuple[list[float], list[float]]:
-    """Per episode of ``seeds``, timed alternately ``repeat`` times (so both meet the same
-    load): the fastest wall time of the sweep episode (:func:`run_episode`) and of its physics
-    alone (its torques and disturbance table replayed open loop, compiled:
-    :mod:`mip_mj.bench_replay`), s."""
+    """Per batch of ``seeds``, timed alternately ``repeat`` times (so both meet the same
+    load): the fastest wall time of the batch as a worker runs it (:func:`run_episodes`) and
+    the sum of its episodes' fastest physics alone (their torques and disturbance tables
+    replayed open loop, compiled: :mod:`mip_mj.bench_replay`), s."""
     episodes, physics = [], []
-    for i, seed in enumerate(seeds):
-        ep_sc, params = episode_scenario(sc, sc.sweep or Sweep(), seed, None)
-        traj = simulate(ep_sc, params, seed=seed, controller=task.designed(ep_sc))
-        e = p = float("inf")
+    for batch in _batches(seeds):
+        runs = []
+        for seed in batch:
+            ep_sc, params = episode_scenario(sc, sc.sweep or Sweep(), seed, None)
+            runs.append((ep_sc, params, seed, simulate(ep_sc, params, seed=seed, controller=task.designed(ep_sc))))
+        tasks = [(seeds.index(seed), seed, None) for seed in batch]
+        e, p = float("inf"), [float("inf")] * len(batch)
         for _ in range(repeat):
             t = time.perf_counter()
-            run_episode(sc, i, seed, None)
+            list(task.run_episodes(sc, tasks))
             e = min(e, time.perf_counter() - t)
-            p = min(p, bench_replay.replay(ep_sc, params, seed, traj)[0])
+            for i, (ep_sc, params, seed, traj) in enumerate(runs):
+                p[i] = min(p[i], bench_replay.replay(ep_sc, params, seed, traj)[0])
         episodes.append(e)
-        physics.append(p)
+        physics.append(sum(p))
     return episodes, physics
 
 
@@ -129,7 +148,7 @@ def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
     steps = round(sc.sim.duration / sc.sim.timestep)
     per_episode = sum(episode_s) / n
     design_s = best_of(lambda: make_controller(sc), repeat=5)
-    parts = episode_parts(sc, seeds[: min(n, 4)], bare)
+    parts = episode_parts(sc, seeds[: min(n, task.BATCH)], bare)
     parts["row"] = best_of(lambda: [json.dumps(r) for r in rows], repeat=3) / n  # what a worker sends back
     t = time.perf_counter()
     with ProcessPoolExecutor(max_workers=2) as pool:

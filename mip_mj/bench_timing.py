@@ -7,6 +7,7 @@ a burst that spoilt every bare loop of one figure, and none of its runs, gave ra
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import shutil
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import mujoco
 
+from mip_mj import native
 from mip_mj.plant import compile_model
 
 
@@ -35,30 +37,35 @@ def best_of(fn: Callable[[], object], repeat: int = 3) -> float:
 
 class BareStep:
     """The bare physics: ``steps`` × ``mj_step`` of the Table 1 model from its upright
-    keyframe, from a Python loop (:meth:`loop_us`) or one ``mj_step(m, d, n)`` (:meth:`nstep_us`)."""
+    keyframe, from a Python loop (:meth:`loop_us`) or one ``mj_step(m, d, n)`` (:meth:`nstep_us`),
+    with MuJoCo's profiling timers off as mip-mj's loops step (:func:`mip_mj.native.timers_off`;
+    ``timers=True``: as the bindings leave them, what a plain loop pays)."""
 
     def __init__(self, steps: int) -> None:
         self.model = compile_model()
         self.data = mujoco.MjData(self.model)
         self.steps = steps
-        self.history: list[float] = []  # every loop_us() of the run: how the machine's load moved
+        self.history: list[float] = []  # every loop_us() of the run (timers off): how the machine's load moved
 
-    def loop_us(self) -> float:
+    def loop_us(self, timers: bool = False) -> float:
         m, d = self.model, self.data
         mujoco.mj_resetDataKeyframe(m, d, 0)
-        t = time.perf_counter()
-        for _ in range(self.steps):
-            mujoco.mj_step(m, d)
-        us = (time.perf_counter() - t) / self.steps * 1e6
-        self.history.append(us)
+        with contextlib.nullcontext() if timers else native.timers_off():
+            t = time.perf_counter()
+            for _ in range(self.steps):
+                mujoco.mj_step(m, d)
+            us = (time.perf_counter() - t) / self.steps * 1e6
+        if not timers:
+            self.history.append(us)
         return us
 
     def nstep_us(self) -> float:
         m, d = self.model, self.data
         mujoco.mj_resetDataKeyframe(m, d, 0)
-        t = time.perf_counter()
-        mujoco.mj_step(m, d, self.steps)
-        return (time.perf_counter() - t) / self.steps * 1e6
+        with native.timers_off():
+            t = time.perf_counter()
+            mujoco.mj_step(m, d, self.steps)
+            return (time.perf_counter() - t) / self.steps * 1e6
 
 
 def paired(fn: Callable[[], object], bare: BareStep, repeat: int = 5,

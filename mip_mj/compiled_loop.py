@@ -190,8 +190,9 @@ def stepper(ep: Episode, pl: Plan) -> Callable[[int], bool]:
         if k1 - ep.w0 > ep.rows:
             raise IndexError(f"samples {k0}…{k1 - 1} pass the window {ep.w0}…{ep.w0 + ep.rows - 1}")
         events = (*disturbance_table(ep, k0, k1, pl.scratch), np.zeros(1, dtype=np.int64))
-        end, outcome = run_chunk(k0, k1, ep.w0, ep.n_ctrl, ptrs, ep.ratio, kern.law, kern.params, kern.state,
-                                 mj, log, noise, events, cur, delayed, consts)
+        with native.timers_off():
+            end, outcome = run_chunk(k0, k1, ep.w0, ep.n_ctrl, ptrs, ep.ratio, kern.law, kern.params, kern.state,
+                                     mj, log, noise, events, cur, delayed, consts)
         ep.k = int(end)
         traj.n = ep.k if outcome == RUNNING else ep.k + 1
         if outcome == RUNNING:

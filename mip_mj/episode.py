@@ -22,7 +22,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from mip_mj import compiled_loop, controllers
+from mip_mj import compiled_loop, controllers, native
 from mip_mj.disturbance import Disturbances
 from mip_mj.episode_setup import DataCache, Seeds, episode_params, make_controller, reference_table
 from mip_mj.params import MipParams
@@ -31,7 +31,7 @@ from mip_mj.scenario import Scenario
 from mip_mj.trajectory import STATE_NAMES, WINDOW_FIELDS, Trajectory
 
 __all__ = ["ChunkSink", "DataCache", "Episode", "Seeds", "episode_params", "make_controller", "python_stepper",
-           "reference_table", "simulate"]
+           "reference_table", "run", "simulate"]
 
 
 #: MuJoCo's mjMAXVAL: a larger control is zeroed by MuJoCo with a warning, so the loop stops first.
@@ -242,8 +242,18 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
     every = max(1, round(chunk_seconds / scenario.sim.control_period))
     ep = Episode(scenario, params, seed, keep_mjcf=on_model is not None, window=every if stream else None,
                  data_cache=data_cache)
+    return run(ep, controller, sink, every, on_model, keep_on_interrupt, data_cache)
+
+
+def run(ep: Episode, controller: controllers.Controller | None = None, sink: ChunkSink | None = None,
+        every: int | None = None, on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None,
+        keep_on_interrupt: bool = False, data_cache: DataCache | None = None) -> Trajectory:
+    """Drive the episode ``ep`` (built beforehand: a sweep worker builds a batch of them
+    first) to its end, handing ``every`` control periods at a time to ``sink`` (None: the
+    whole episode in one chunk); its MjData then goes back to ``data_cache``. Arguments as
+    in :func:`simulate`."""
     try:
-        return _run(ep, scenario, sink, every, on_model, controller, keep_on_interrupt)
+        return _run(ep, ep.scenario, sink, every or ep.n_ctrl + 1, on_model, controller, keep_on_interrupt)
     finally:
         if data_cache is not None:
             data_cache.give(ep.data)
@@ -252,7 +262,7 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
 def _run(ep: Episode, scenario: Scenario, sink: ChunkSink | None, every: int,
          on_model: Callable[[mujoco.MjModel, Trajectory], None] | None,
          controller: controllers.Controller | None, keep_on_interrupt: bool) -> Trajectory:
-    """:func:`simulate`'s episode ``ep`` driven to its end, chunk by chunk."""
+    """:func:`run`'s episode ``ep`` driven to its end, chunk by chunk."""
     ctrl = make_controller(scenario) if controller is None else controller
     ctrl.reset()
     ep.record_signals(ctrl.signal_names)
@@ -298,7 +308,7 @@ def python_stepper(ep: Episode, ctrl: controllers.Controller) -> Callable[[int],
     t, ref, signals = ep.traj.t, ep.traj.reference, ctrl.signals
     observe, act = ep.observe, ep.act
 
-    def advance(k_stop: int) -> bool:
+    def steps(k_stop: int) -> bool:
         while ep.k < k_stop:
             k = ep.k
             meas = observe()
@@ -311,5 +321,9 @@ def python_stepper(ep: Episode, ctrl: controllers.Controller) -> Callable[[int],
                 ep.end("error", f"{type(e).__name__} at t = {t[k]:.3f} s: {' '.join(str(e).split())}")
                 return False
         return True
+
+    def advance(k_stop: int) -> bool:
+        with native.timers_off():  # as the compiled loop steps (mip_mj.native)
+            return steps(k_stop)
 
     return advance

@@ -28,26 +28,31 @@ class Seeds:
 
 
 class DataCache:
-    """One MjData kept between the episodes of a process that runs them one at a time (a sweep
-    worker). ``mujoco.MjData(model)`` costs ~0.5 ms in the bindings, whatever the model; a
-    model of the same structure (MuJoCo's ``signature``: a draw changes values, never sizes)
-    takes the last one back reset by ``mj_resetData``, the state a new one starts in (the same
-    samples bit for bit: tests/test_sweep_reuse.py)."""
+    """The MjData kept between the episodes of a process that runs them in batches (a sweep
+    worker sets up a batch of episodes, then runs them one after another: each takes one
+    here and gives it back when it ends). ``mujoco.MjData(model)`` costs ~0.5 ms in the
+    bindings, whatever the model; a model of the same structure (MuJoCo's ``signature``: a
+    draw changes values, never sizes) takes a kept one, reset by ``mj_resetData`` to the
+    state a new one starts in (the same samples bit for bit: tests/test_sweep_reuse.py).
+    Keeps at most ``keep`` (one batch's worth)."""
 
-    def __init__(self) -> None:
-        self.data: mujoco.MjData | None = None
+    def __init__(self, keep: int = 16) -> None:
+        self.kept: list[mujoco.MjData] = []
+        self.keep = keep
 
     def take(self, model: mujoco.MjModel) -> mujoco.MjData:
         """An MjData for ``model`` in its initial state, now the caller's until :meth:`give`."""
-        data, self.data = self.data, None
-        if data is None or data.signature != model.signature:
-            return mujoco.MjData(model)
-        mujoco.mj_resetData(model, data)
-        return data
+        for i, data in enumerate(self.kept):
+            if data.signature == model.signature:
+                del self.kept[i]
+                mujoco.mj_resetData(model, data)
+                return data
+        return mujoco.MjData(model)
 
     def give(self, data: mujoco.MjData) -> None:
-        """Keep ``data`` for the next episode (its caller is done with it)."""
-        self.data = data
+        """Keep ``data`` for a later episode (its caller is done with it)."""
+        if len(self.kept) < self.keep and all(d is not data for d in self.kept):
+            self.kept.append(data)
 
 
 def episode_params(scenario: Scenario, seed: int) -> MipParams:

@@ -9,12 +9,18 @@ struct with no array view in the bindings: :func:`time_view` finds its byte offs
 writing probe values through ``data.time`` and reading them back from the struct, and gives
 a one-element float64 array on it. When any of this is unavailable, :func:`available` is
 False and the episode runs on the Python loop.
+
+:func:`timers_off` stops MuJoCo's profiling timers while mip-mj steps physics (through the
+public C global ``mjcb_time``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
+import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import mujoco
@@ -78,3 +84,40 @@ def available() -> bool:
         return library() is not None and time_offset() is not None
     except (AttributeError, OSError, ValueError):
         return False
+
+
+#: Set to 1 to keep MuJoCo's profiling timers running while mip-mj steps physics.
+TIMERS_ENV = "MIP_MJ_MUJOCO_TIMERS"
+
+
+@functools.cache
+def _timer_callback() -> ctypes.c_void_p | None:
+    """MuJoCo's global ``mjcb_time`` (the timer callback ``mj_step`` times its stages with)."""
+    path = library()
+    if path is None:
+        return None
+    try:
+        return ctypes.c_void_p.in_dll(ctypes.CDLL(str(path)), "mjcb_time")
+    except (OSError, ValueError):
+        return None
+
+
+@contextlib.contextmanager
+def timers_off() -> Iterator[None]:
+    """MuJoCo's profiling timers (``mjData.timer``) off while the block runs, put back after.
+
+    MuJoCo times every stage of ``mj_step`` through ``mjcb_time``, which the Python
+    bindings set to a clock: two clock reads a stage, 12–14 % of a step of this model here
+    (README, "Performance"). Nothing in mip-mj reads ``mjData.timer``, and the physics does
+    not depend on it (bit-identical samples: tests/test_compiled.py). ``MIP_MJ_MUJOCO_TIMERS=1``
+    keeps them (to profile MuJoCo itself). Not for a process whose other threads step
+    MuJoCo and read their timers meanwhile."""
+    slot = _timer_callback() if os.environ.get(TIMERS_ENV, "") in ("", "0") else None
+    if slot is None:
+        yield
+        return
+    old, slot.value = slot.value, None
+    try:
+        yield
+    finally:
+        slot.value = old

@@ -6,6 +6,7 @@ here. Tokens are files in ``$FAULT_DIR`` (default: the current folder): importin
 to claim ``die`` ends its process.
 """
 
+import multiprocessing
 import os
 import time
 
@@ -52,3 +53,12 @@ class Faulty(H2StateFeedback):
         if self.fault == "die" and t >= 0.1:
             os._exit(7)
         return super().__call__(t, x, r)
+
+
+class DiesInDesign(H2StateFeedback):
+    """Ends a sweep worker while it is being designed there (its batch's set-up)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        if multiprocessing.parent_process() is not None:
+            os._exit(9)

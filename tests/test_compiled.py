@@ -6,7 +6,7 @@ import pytest
 from conftest import registered
 
 from mip_mj import compiled_loop, controllers, native
-from mip_mj.episode import Episode, make_controller, simulate
+from mip_mj.episode import Episode, make_controller, python_stepper, simulate
 from mip_mj.plant import compile_model
 from mip_mj.scenario import validate
 from mip_mj.trajectory import ARRAY_FIELDS
@@ -165,6 +165,34 @@ def test_private_mujoco_pointers_and_the_clock_view_behave_as_the_compiled_loop_
     assert clock[0] == 3.25
     mujoco.mj_resetData(m, d)
     assert clock[0] == 0.0
+
+
+@pytest.mark.parametrize("python_loop", [False, True])
+def test_mujoco_s_timers_are_off_while_the_loops_step_and_the_samples_do_not_change(python_loop, monkeypatch):
+    """native.timers_off clears MuJoCo's mjcb_time while a loop steps (no stage is timed: the
+    episode's mjData.timer counts steps but no time) and puts the bindings' callback back after; with the
+    timers kept (MIP_MJ_MUJOCO_TIMERS=1) every sample is the same bit for bit."""
+    if python_loop:
+        monkeypatch.setenv(compiled_loop.PYTHON_LOOP_ENV, "1")
+    slot = native._timer_callback()
+    assert slot is not None and slot.value  # the bindings time mj_step by default
+    before = slot.value
+    sc = scenario("h2smc", MIXED)
+    ep, ctrl = Episode(sc), make_controller(sc)
+    ctrl.reset()
+    ep.record_signals(ctrl.signal_names)
+    plan = compiled_loop.plan(ep, ctrl)
+    assert (plan is None) == python_loop
+    advance = python_stepper(ep, ctrl) if python_loop else compiled_loop.stepper(ep, plan)
+    advance(100)
+    step = mujoco.mjtTimer.mjTIMER_STEP
+    assert slot.value == before and ep.data.time > 0.099
+    assert ep.data.timer[step].number == 100 and ep.data.timer[step].duration == 0.0
+    mujoco.mj_step(ep.model, ep.data)  # outside the loop: the bindings' timers again
+    assert ep.data.timer[step].duration > 0.0
+    a = simulate(sc)
+    monkeypatch.setenv(native.TIMERS_ENV, "1")
+    assert_identical(a, simulate(sc))
 
 
 def test_the_kernels_compute_the_documented_laws(rng):

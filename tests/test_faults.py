@@ -235,6 +235,33 @@ def test_a_sweep_with_a_hanging_and_a_dying_episode_finishes_with_every_row(tiny
     assert json.loads((out / "summary.json").read_text())["episodes"] == 3
 
 
+def _sweep_rows(tiny, plugin, tmp_path, controller, n, workers):
+    out = tmp_path / "s"
+    r = subprocess.run([sys.executable, "-m", "mip_mj.sweep", str(tiny), "-n", str(n), "--workers", str(workers),
+                        "--plugin", "faultplug", "--set", f"controller.name=faultplug:{controller}",
+                        "--set", "sweep.keep_worst=0", "--set", "controller.params={}", "--episode-timeout", "3",
+                        "--out", str(out)],
+                       env=plugin, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1, r.stderr
+    rows = [line.split(",") for line in (out / "results.csv").read_text().splitlines()[1:]]
+    return [(row[COLUMNS.index("status")], row[COLUMNS.index("reason")]) for row in rows]
+
+
+def test_a_worker_s_batch_pins_a_hang_and_a_crash_on_the_episodes_that_ran_them(tiny, plugin, tmp_path):
+    """One worker gets the five episodes as one batch (set up together, then run in order):
+    episode 0 hangs, then, in the new worker's batch, episode 1 dies; the others are ok."""
+    rows = _sweep_rows(tiny, plugin, tmp_path, "Faulty", 5, 1)
+    assert [s for s, _ in rows] == ["timeout", "crashed", "ok", "ok", "ok"], rows
+    assert "exit code 7" in rows[1][1]
+
+
+def test_a_crash_while_a_batch_is_set_up_is_each_episode_s_own_crashed_row(tiny, plugin, tmp_path):
+    """A worker that dies setting up its batch cannot say which episode killed it: the batch's
+    episodes run again one per batch, each giving its own row."""
+    rows = _sweep_rows(tiny, plugin, tmp_path, "DiesInDesign", 3, 1)
+    assert rows == [("crashed", "worker process died (exit code 9)")] * 3, rows
+
+
 def _children(pid):
     with open(f"/proc/{pid}/task/{pid}/children") as f:
         return [int(c) for c in f.read().split()]

@@ -1,6 +1,7 @@
-"""A sweep worker's episodes share one MjData (mip_mj.episode_setup.DataCache): an episode on
+"""A sweep worker's episodes reuse their MjData (mip_mj.episode_setup.DataCache): an episode on
 a reused MjData gives the samples a fresh one gives, bit for bit, whatever ran on it before
-(another draw, a fall, a MuJoCo divergence), and a model of another structure gets its own."""
+(another draw, a fall, a MuJoCo divergence), a model of another structure gets its own, and
+a batch's episodes each hold their own until they end."""
 
 import mujoco
 import numpy as np
@@ -39,14 +40,13 @@ def test_an_episode_on_a_reused_mjdata_is_a_fresh_ones(before):
     first = simulate(spoil, episode_params(spoil, 11), seed=11, data_cache=cache)
     if before != "another draw":
         assert first.status in ("fallen", "diverged"), first.status
-    held = cache.data
-    assert held is not None
+    [held] = cache.kept
     model = Episode(sc).model
     _fresh_state(cache.take(model), model)  # what the last episode left is gone
     cache.give(held)
     for seed in (3, 4):
         reused = simulate(sc, episode_params(sc, seed), seed=seed, data_cache=cache)
-        assert cache.data is held  # the same MjData, taken and given back
+        assert cache.kept == [held]  # the same MjData, taken and given back
         _same(reused, simulate(sc, episode_params(sc, seed), seed=seed))
 
 
@@ -62,3 +62,21 @@ def test_a_model_of_another_structure_gets_its_own_mjdata(tmp_path):
     wider = load("robustness", ["sim.duration=0.5", "disturbances.0.start=0.2", f"robot.model={other}"])
     ep2 = Episode(wider, data_cache=cache)
     assert ep2.data is not ep.data and ep2.model.ngeom == ep.model.ngeom + 1
+
+
+def test_a_batch_of_episodes_set_up_together_holds_one_mjdata_each_and_gives_each_rows_alone():
+    """run_episodes sets up every episode of a batch before the first runs: each has its own
+    MjData while it waits, and each row is the row of that episode run alone."""
+    from mip_mj.sweep import episode_seeds, task
+
+    sc = load("robustness", ["sim.duration=1.5", "disturbances.0.start=0.5"])
+    tasks = [(i, s, None) for i, s in enumerate(episode_seeds(sc.seed, 4))]
+    prepared = [task._prepare(sc, *t) for t in tasks]
+    held = [p.episode.data for p in prepared]
+    assert len({id(d) for d in held}) == 4
+    batch = [task._finish(p) for p in prepared]
+    alone = [task.run_episode(sc, *t) for t in tasks]
+    for row in batch + alone:
+        row.pop("wall_s")
+    assert batch == alone
+    assert all(any(d is k for k in task._DATA.kept) for d in held)  # given back for the next batch

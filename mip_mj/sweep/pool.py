@@ -1,7 +1,8 @@
-"""Local worker processes for a sweep, each running one episode at a time, watched by the
-parent: an episode past its timeout is killed (a ``timeout`` row), a worker that dies
-(segfault, OOM kill, ``os._exit``) is a ``crashed`` row for its episode; either way a new
-worker takes its place and the sweep goes on. Workers ignore Ctrl-C (the parent keeps what
+"""Local worker processes for a sweep, each running a batch of episodes at a time (set up
+together, run one after another), watched by the parent: an episode past its timeout is
+killed (a ``timeout`` row), a worker that dies (segfault, OOM kill, ``os._exit``) is a
+``crashed`` row for the episode it was running; either way a new worker takes its place, the
+batch's episodes not run yet go back to the queue, and the sweep goes on. Workers ignore Ctrl-C (the parent keeps what
 finished and kills them) and die with their parent (Linux ``PR_SET_PDEATHSIG``).
 """
 
@@ -20,7 +21,7 @@ from typing import Any
 
 from mip_mj import controllers
 from mip_mj.scenario import Scenario
-from mip_mj.sweep.task import Task, failure_row, run_episode
+from mip_mj.sweep.task import BATCH, Task, failure_row, run_episodes
 
 PR_SET_PDEATHSIG = 1
 
@@ -35,27 +36,30 @@ def _die_with_parent(parent: int) -> None:
 
 
 def _serve(conn: Connection, sc: Scenario, plugins: tuple[str, ...], parent: int) -> None:
-    """A worker: receive tasks, send back rows, until None (or the pipe closes)."""
+    """A worker: receive batches of tasks; for each episode send ``("start", index)`` as it
+    starts running, then ``("row", row)``; until None (or the pipe closes)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _die_with_parent(parent)
     controllers.allow_plugins(plugins)
     while True:
         try:
-            task = conn.recv()
+            tasks = conn.recv()
         except EOFError:
             return
-        if task is None:
+        if tasks is None:
             return
-        conn.send(run_episode(sc, *task))
+        for row in run_episodes(sc, tasks, on_start=lambda index: conn.send(("start", index))):
+            conn.send(("row", row))
 
 
 @dataclass
 class _Worker:
     proc: mp.process.BaseProcess
     conn: Connection
-    task: Task | None = None
-    started: float = field(default=0.0)
+    tasks: list[Task] = field(default_factory=list)  # its batch: sent, no row back yet, in its order
+    running: bool = False  # whether tasks[0] has started running (the batch's set-up is done)
+    started: float = field(default=0.0)  # when tasks[0] started running (before: when the batch was sent)
 
 
 class _Pool:
@@ -87,47 +91,88 @@ class _Pool:
             self.kill(w)
 
 
+class _Queue:
+    """The tasks not yet sent, in order; those of a batch that failed while it was being set
+    up go back to run one per batch (so that a crash or hang is pinned on its own episode)."""
+
+    def __init__(self, tasks: list[Task]) -> None:
+        self.waiting, self.alone = list(reversed(tasks)), set[int]()
+
+    def __bool__(self) -> bool:
+        return bool(self.waiting)
+
+    def batch(self, workers: int) -> list[Task]:
+        """The next batch: up to :data:`BATCH` tasks, fewer near the end so that every worker gets some."""
+        size = max(1, min(BATCH, len(self.waiting) // workers))
+        out = [self.waiting.pop()]
+        while len(out) < size and self.waiting and not {out[0][0], self.waiting[-1][0]} & self.alone:
+            out.append(self.waiting.pop())
+        return out
+
+    def put_back(self, tasks: list[Task], alone: bool) -> None:
+        """Tasks sent but not run go back to the front."""
+        if alone:
+            self.alone.update(t[0] for t in tasks)
+        self.waiting.extend(reversed(tasks))
+
+
 def run_pool(sc: Scenario, tasks: list[Task], workers: int, timeout: float) -> Iterator[dict[str, Any]]:
-    """The tasks' rows from ``workers`` processes, as they finish; every task gives one row."""
-    queue = list(reversed(tasks))
+    """The tasks' rows from ``workers`` processes, as they finish; every task gives one row.
+    Each worker gets a batch of episodes at a time (:func:`mip_mj.sweep.task.run_episodes`);
+    the timeout runs per episode, from when it starts running."""
+    queue = _Queue(tasks)
     pool = _Pool(sc, max(1, min(workers, len(tasks))))
     try:
-        while queue or any(w.task is not None for w in pool.workers):
-            for w in pool.workers:
-                if w.task is None and queue:
-                    w.task, w.started = queue.pop(), time.monotonic()
-                    w.conn.send(w.task)
-            busy = [w for w in pool.workers if w.task is not None]
+        while queue or any(w.tasks for w in pool.workers):
+            for i, w in enumerate(pool.workers):
+                if not w.tasks and queue:
+                    if not w.proc.is_alive():  # it died after its last row
+                        pool.replace(w)
+                        w = pool.workers[i]
+                    w.tasks, w.running, w.started = queue.batch(len(pool.workers)), False, time.monotonic()
+                    w.conn.send(w.tasks)
+            busy = [w for w in pool.workers if w.tasks]
             now = time.monotonic()
             left = min(w.started + timeout - now for w in busy)
             ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=max(0.0, left)))
-            now = time.monotonic()
             for w in busy:
-                row = _outcome(sc, w, ready, now, timeout)
-                if row is None:
-                    continue
-                w.task = None
-                if row["status"] in ("timeout", "crashed"):
-                    pool.replace(w)
-                yield row
+                yield from _rows(sc, w, ready, timeout, queue, pool)
     finally:
         pool.close()
 
 
-def _outcome(sc: Scenario, w: _Worker, ready: set, now: float, timeout: float) -> dict[str, Any] | None:
-    """The row worker ``w`` has for its task now, or None while it is still running."""
-    assert w.task is not None
+def _rows(sc: Scenario, w: _Worker, ready: set, timeout: float, queue: _Queue,
+          pool: _Pool) -> Iterator[dict[str, Any]]:
+    """The rows worker ``w`` has sent; then, if it died or its episode ran past ``timeout``, the
+    failure row of that episode (its batch's other episodes go back to the queue) and a new worker."""
+    died = False
     if w.conn in ready:
         try:
-            return w.conn.recv()
+            while w.tasks and w.conn.poll():
+                kind, value = w.conn.recv()
+                if kind == "start":
+                    w.running, w.started = True, time.monotonic()
+                else:
+                    w.tasks.pop(0)
+                    w.running, w.started = False, time.monotonic()
+                    yield value
         except (EOFError, OSError):
-            pass  # it died while sending: crashed
-    elif w.proc.sentinel not in ready and now - w.started < timeout:
-        return None
+            died = True  # it died while sending
+    now = time.monotonic()
+    if not w.tasks or not (died or w.proc.sentinel in ready or now - w.started >= timeout):
+        return
     wall = now - w.started
-    if w.proc.is_alive() and wall >= timeout:
-        return failure_row(sc, w.task, "timeout", f"killed after --episode-timeout {timeout:g} s", wall)
-    w.proc.join(1.0)
-    code = w.proc.exitcode
-    how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
-    return failure_row(sc, w.task, "crashed", f"worker process died ({how})", wall)
+    if not w.running and len(w.tasks) > 1:  # it failed setting up the batch: which episode is unknown
+        queue.put_back(w.tasks, alone=True)
+    else:
+        task, rest = w.tasks[0], w.tasks[1:]
+        queue.put_back(rest, alone=False)
+        if w.proc.is_alive() and wall >= timeout:
+            yield failure_row(sc, task, "timeout", f"killed after --episode-timeout {timeout:g} s", wall)
+        else:
+            w.proc.join(1.0)
+            code = w.proc.exitcode
+            how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
+            yield failure_row(sc, task, "crashed", f"worker process died ({how})", wall)
+    w.tasks = []
+    pool.replace(w)

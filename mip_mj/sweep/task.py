@@ -10,10 +10,12 @@ of the scenario and its (index, seed, factors), so any executor gives the same r
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from typing import Any
 
 from mip_mj.controllers import Controller
-from mip_mj.episode import DataCache, make_controller, simulate
+from mip_mj.episode import DataCache, Episode, make_controller, run
 from mip_mj.outcome import ERROR_MARGIN, evaluate
 from mip_mj.params import TABLE1, MipParams
 from mip_mj.scenario import Scenario, Sweep
@@ -27,8 +29,11 @@ Task = tuple[int, int, Factors]
 _DESIGNED: dict[tuple[str, float, MipParams], Controller] = {}
 
 
-#: The MjData this process's episodes take in turn (a worker runs one episode at a time).
-_DATA = DataCache()
+#: Episodes a worker sets up together before running them (:func:`run_episodes`).
+BATCH = 8
+
+#: The MjData this process's episodes take in turn (one per episode of a batch).
+_DATA = DataCache(keep=BATCH)
 
 
 def designed(ep: Scenario) -> Controller:
@@ -53,24 +58,67 @@ def forget_designs() -> None:
     _DESIGNED.clear()
 
 
-def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[str, Any]:
-    """One sweep episode → its results row. Never raises: an exception is a failure row."""
+@dataclass
+class _Prepared:
+    """One episode of a batch, set up and waiting for its turn (or the error its set-up raised)."""
+
+    row: dict[str, Any]
+    scenario: Scenario
+    episode: Episode | None
+    controller: Controller | None
+    error: Exception | None
+    setup_s: float
+
+
+def _prepare(sc: Scenario, index: int, seed: int, factors: Factors) -> _Prepared:
+    """Draw, design and build one episode (model compiled, arrays allocated), not run yet."""
     t0 = time.perf_counter()
-    sweep = sc.sweep or Sweep()
-    row: dict[str, Any] = {"index": index, "seed": seed}
-    ep, params = episode_scenario(sc, sweep, seed, factors)
-    row.update({k: getattr(params, k) for k in TABLE1})
+    ep, params = episode_scenario(sc, sc.sweep or Sweep(), seed, factors)
+    row: dict[str, Any] = {"index": index, "seed": seed, **{k: getattr(params, k) for k in TABLE1}}
     try:
+        ctrl = designed(ep)
+        episode = Episode(ep, params, seed, data_cache=_DATA)
+    except Exception as e:  # reported as the episode's row when its turn comes
+        return _Prepared(row, ep, None, None, e, time.perf_counter() - t0)
+    return _Prepared(row, ep, episode, ctrl, None, time.perf_counter() - t0)
+
+
+def _finish(p: _Prepared) -> dict[str, Any]:
+    """Run a prepared episode → its results row. Never raises: an exception is a failure row."""
+    t0 = time.perf_counter()
+    row = p.row
+    try:
+        if p.error is not None:
+            raise p.error
+        assert p.episode is not None
         # No log sink: the whole episode in one chunk (one compiled call; workers ignore Ctrl-C).
-        traj = simulate(ep, params, seed=seed, controller=designed(ep),
-                        chunk_seconds=ep.sim.duration + ep.sim.control_period, data_cache=_DATA)
-        out = evaluate(ep, traj)
+        traj = run(p.episode, p.controller, data_cache=_DATA)
+        out = evaluate(p.scenario, traj)
         row.update(success=out.success, status=traj.status, reason="; ".join(out.failures), margin=out.margin)
         row.update(out.metrics)
     except Exception as e:  # a crashing episode is a recorded failure, and the sweep goes on
         row.update(success=False, status="error", reason=f"{type(e).__name__}: {e}", margin=ERROR_MARGIN)
-    row["wall_s"] = time.perf_counter() - t0
+    row["wall_s"] = p.setup_s + time.perf_counter() - t0
     return row
+
+
+def run_episodes(sc: Scenario, tasks: list[Task], on_start: Callable[[int], None] | None = None
+                 ) -> Iterator[dict[str, Any]]:
+    """The rows of ``tasks``, in order. Every episode is set up (draw, design, compile,
+    arrays) before the first one runs: set up one at a time, each after a 70 ms loop has
+    evicted the set-up code from the caches, it cost 2–3 % more of a worker's time (README,
+    "Performance"). ``on_start(index)`` is called as each episode starts running (the pool
+    times each episode, and tells a crash in the set-up from one in an episode, by it)."""
+    prepared = [_prepare(sc, *task) for task in tasks]
+    for p in prepared:
+        if on_start is not None:
+            on_start(p.row["index"])
+        yield _finish(p)
+
+
+def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[str, Any]:
+    """One sweep episode → its results row. Never raises: an exception is a failure row."""
+    return next(run_episodes(sc, [(index, seed, factors)]))
 
 
 #: Statuses of rows whose episode did not finish in its worker (no metrics; not re-run for worst/).
