@@ -106,11 +106,16 @@ def bad_logs(d: Path) -> None:
     (d / "garbage.rrd").write_bytes(os.urandom(4096))
 
 
+def faulty_sweep(controller: str, n: int, workers: int) -> list[str]:
+    """A sweep of tiny.yaml under one of faultplug's controllers."""
+    return [*SWEEP, "tiny.yaml", "-n", str(n), "--workers", str(workers), "--plugin", "faultplug", "--set",
+            f"controller.name=faultplug:{controller}", "--set", "sweep.keep_worst=0", "--episode-timeout", "5",
+            "--out", "s"]
+
+
 def cases() -> list[Case]:
     plug = ["--plugin", "faultplug"]
-    sweep_faulty = [*SWEEP, "tiny.yaml", "-n", "3", "--workers", "2", *plug, "--set",
-                    "controller.name=faultplug:Faulty", "--set", "sweep.keep_worst=0", "--episode-timeout", "5",
-                    "--out", "s"]
+    sweep_faulty = faulty_sweep("Faulty", 3, 2)
     return [
         Case("Ctrl-C 5 s into a 300 s run", [*RUN, "disturbance", "--set", "sim.duration=300", "--out", "o"],
              signal_after=(5.0, signal.SIGINT), look=mcap_look),
@@ -153,6 +158,10 @@ def cases() -> list[Case]:
         Case("sweep: one episode hangs, one worker dies", sweep_faulty, before=write_tiny, look=csv_look),
         Case("sweep: one episode hangs, one worker dies (Ray)", [*sweep_faulty, "--executor", "ray"],
              before=write_tiny, look=csv_look),
+        Case("sweep: one worker's batch of 5, one episode hangs, one dies", faulty_sweep("Faulty", 5, 1),
+             before=write_tiny, look=csv_look),
+        Case("sweep: a worker dies setting up its batch", faulty_sweep("DiesInDesign", 3, 1), before=write_tiny,
+             look=csv_look),
         Case("sweep: controller.name=nosuch", [*SWEEP, "robustness", "-n", "4", "--set", "controller.name=nosuch",
                                                "--out", "s"]),
         Case("sweep -n 10^9", [*SWEEP, "robustness", "-n", "1000000000", "--out", "s"]),

@@ -12,6 +12,7 @@ loop, the metrics and the row) divided by the physics steps simulated, against a
 from __future__ import annotations
 
 import json
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -91,62 +92,59 @@ def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 
     return best
 
 
-def worker_rounds(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 3
-                  ) -> tuple[list[float], float, list[dict[str, Any]]]:
+def worker_rounds(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 4
+                  ) -> tuple[list[tuple[float, float]], list[dict[str, Any]]]:
     """``repeat`` rounds of the episodes ``seeds``, each as a fresh sweep worker runs them, in
     batches (:func:`mip_mj.sweep.task.run_episodes`; no controller designed yet: the round
-    pays one design, in its first batch), with a bare loop timed before every batch: (each
-    batch's fastest wall time per episode, s, one entry per episode; the fastest bare
-    µs/step; the last round's rows). Per batch, not per round, so that a burst of load on
-    this shared machine spoils one batch's sample and not a whole round's."""
+    pays one design, in its first batch), with a bare loop timed before and after every
+    batch: (per batch and round: (its wall time per episode, s; the mean bare µs/step
+    before and after it)), the last round's rows). Paired per batch, as every figure of the
+    bench is paired with its bare loops, so that a burst of load spoils one sample, and a
+    sustained load slows both sides of each."""
     batches = _batches(seeds)
-    best, bare_us, rows = [float("inf")] * len(batches), float("inf"), []
+    samples, rows = [], []
     for _ in range(repeat):
         task.forget_designs()
         rows = []
-        for b, batch in enumerate(batches):
-            bare_us = min(bare_us, bare.loop_us())
-            tasks = [(seeds.index(seed), seed, None) for seed in batch]
+        for batch in batches:
+            before = bare.loop_us()
             t = time.perf_counter()
-            rows += list(task.run_episodes(sc, tasks))
-            best[b] = min(best[b], time.perf_counter() - t)
-    per_episode = [best[b] / len(batch) for b, batch in enumerate(batches) for _ in batch]
-    return per_episode, min(bare_us, bare.loop_us()), rows
+            rows += list(task.run_episodes(sc, [(seeds.index(seed), seed, None) for seed in batch]))
+            wall = (time.perf_counter() - t) / len(batch)
+            samples.append((wall, (before + bare.loop_us()) / 2))
+    return samples, rows
 
 
-def episode_and_physics_s(sc: Scenario, seeds: list[int], repeat: int = 3) -> tuple[list[float], list[float]]:
-    """Per batch of ``seeds``, timed alternately ``repeat`` times (so both meet the same
-    load): the fastest wall time of the batch as a worker runs it (:func:`run_episodes`) and
-    the sum of its episodes' fastest physics alone (their torques and disturbance tables
-    replayed open loop, compiled: :mod:`mip_mj.bench_replay`), s."""
-    episodes, physics = [], []
+def episode_and_physics_s(sc: Scenario, seeds: list[int], repeat: int = 3) -> list[float]:
+    """Per batch of ``seeds`` and round (``repeat`` rounds), the batch as a worker runs it
+    (:func:`run_episodes`) over its episodes' physics alone (their torques and disturbance
+    tables replayed open loop, compiled: :mod:`mip_mj.bench_replay`), timed one after the
+    other (so that both meet the same load): the ratios."""
+    ratios = []
     for batch in _batches(seeds):
         runs = []
         for seed in batch:
             ep_sc, params = episode_scenario(sc, sc.sweep or Sweep(), seed, None)
             runs.append((ep_sc, params, seed, simulate(ep_sc, params, seed=seed, controller=task.designed(ep_sc))))
         tasks = [(seeds.index(seed), seed, None) for seed in batch]
-        e, p = float("inf"), [float("inf")] * len(batch)
         for _ in range(repeat):
             t = time.perf_counter()
             list(task.run_episodes(sc, tasks))
-            e = min(e, time.perf_counter() - t)
-            for i, (ep_sc, params, seed, traj) in enumerate(runs):
-                p[i] = min(p[i], bench_replay.replay(ep_sc, params, seed, traj)[0])
-        episodes.append(e)
-        physics.append(sum(p))
-    return episodes, physics
+            episodes = time.perf_counter() - t
+            ratios.append(episodes / sum(bench_replay.replay(*run)[0] for run in runs))
+    return ratios
 
 
 def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
     """Issue 14's figure: one worker's round of ``n`` robustness.yaml episodes, per simulated
-    step and against bare, with its parts (s per episode; ``controller_design_s`` is per round)."""
+    step and against bare (medians of the batches paired with their bare loops), with its
+    parts (s per episode; ``controller_design_s`` is per round)."""
     sc = load(ROBUSTNESS)
     seeds = episode_seeds(sc.seed, n)
     run_episode(sc, 0, seeds[0], None)  # imports, numba cache
-    episode_s, bare_us, rows = worker_rounds(sc, seeds, bare)
+    samples, rows = worker_rounds(sc, seeds, bare)
     steps = round(sc.sim.duration / sc.sim.timestep)
-    per_episode = sum(episode_s) / n
+    per_episode = statistics.median(wall for wall, _ in samples)
     design_s = best_of(lambda: make_controller(sc), repeat=5)
     parts = episode_parts(sc, seeds[: min(n, task.BATCH)], bare)
     parts["row"] = best_of(lambda: [json.dumps(r) for r in rows], repeat=3) / n  # what a worker sends back
@@ -154,15 +152,15 @@ def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
     with ProcessPoolExecutor(max_workers=2) as pool:
         list(pool.map(_noop, range(2)))
     worker_start_s = time.perf_counter() - t
-    paired_s, physics = episode_and_physics_s(sc, seeds)
-    physics_us = sum(physics) / n / steps * 1e6
-    us = per_episode / steps * 1e6
-    bare_us = min(bare_us, parts["bare_us"])  # the fastest bare of the run, for every ratio
+    to_physics = episode_and_physics_s(sc, seeds)
+    bare_us = statistics.median(b for _, b in samples)
     return {"episodes_per_s": 1.0 / per_episode, "episode_s": per_episode, "episodes": n,
             "simulated_s": sc.sim.duration, "controller_design_s": design_s, "worker_start_s": worker_start_s,
-            "parts_s": parts, "us_per_step": us, "bare_us": bare_us, "ratio_to_bare": us / bare_us,
-            "loop_ratio_to_bare": parts["loop"] / steps * 1e6 / bare_us, "physics_us": physics_us,
-            "ratio_to_physics": sum(paired_s) / sum(physics)}
+            "parts_s": parts, "us_per_step": per_episode / steps * 1e6, "bare_us": bare_us,
+            "ratio_to_bare": statistics.median(wall / steps * 1e6 / b for wall, b in samples),
+            "fastest_ratio_to_bare": min(w for w, _ in samples) / steps * 1e6 / min(b for _, b in samples),
+            "loop_ratio_to_bare": parts["loop"] / steps * 1e6 / parts["bare_us"],
+            "ratio_to_physics": statistics.median(to_physics)}
 
 
 def sweep_1000(workers: int = 2, n: int = 1000) -> dict[str, float]:
@@ -184,7 +182,8 @@ def sweep_lines(s: dict[str, Any]) -> list[str]:
     p = s["parts_s"]
     ms = {k: 1e3 * v for k, v in p.items() if k != "bare_us"}
     lines = [f"sweep: {s['episodes_per_s']:.2f} episodes/s on one worker ({s['episode_s']:.4f} s for "
-             f"{s['simulated_s']:.0f} s simulated, {s['episodes']} episodes; loop alone "
+             f"{s['simulated_s']:.0f} s simulated, {s['episodes']} episodes in batches of {task.BATCH}; the "
+             f"fastest batch over the fastest bare loop {s['fastest_ratio_to_bare']:.3f}×; the loop alone "
              f"{s['loop_ratio_to_bare']:.3f}× bare)",
              f"  against its own physics (the same episodes' torques and disturbances replayed open loop, "
              f"compiled, timed alternately with them): {s['ratio_to_physics']:.3f}×",

@@ -1,10 +1,11 @@
-"""One sweep task, (index, seed, factors), run → its results row.
+"""Sweep tasks, (index, seed, factors), run → their results rows (a worker runs a batch at a time).
 
 A row is a flat dict, as written to ``episodes.jsonl`` and ``results.csv``: ``index``, ``seed``,
 the parameter set (SI units, Table 1's names), ``success``, ``status``, ``reason``, ``margin``
 (:mod:`mip_mj.outcome`; an episode that raised: ``ERROR_MARGIN``), the response metrics
-(``mip_mj.metrics``) and ``wall_s`` (the episode's wall-clock cost, s). A task is a pure function
-of the scenario and its (index, seed, factors), so any executor gives the same rows.
+(``mip_mj.metrics``) and ``wall_s`` (the episode's wall-clock cost, s: its set-up and its
+run). A task is a pure function of the scenario and its (index, seed, factors), so any
+executor, and any batch it runs in, gives the same rows.
 """
 
 from __future__ import annotations
