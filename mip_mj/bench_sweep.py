@@ -72,7 +72,7 @@ def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 
                 lap("draw")
                 model_spec(params).compile()
                 lap("model_compile")
-                episodes.append((ep_sc, Episode(ep_sc, params, seed, data_cache=cache)))
+                episodes.append((ep_sc, Episode(ep_sc, params, seed, data_cache=cache, verdict_only=True)))
                 lap("episode_setup")
             for ep_sc, ep in episodes:
                 clock[0] = time.perf_counter()

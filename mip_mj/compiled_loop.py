@@ -48,7 +48,8 @@ def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, no
     """Control steps k0 … k1 − 1; returns (k, outcome). ``ptrs`` = (model, data) addresses;
     ``mj`` = MjData views (qpos, qvel, ctrl, qfrc_applied, xfrc_applied row of the chassis,
     time, wheel dof indices); ``log`` = the trajectory arrays: t, state and u indexed by the
-    sample k, the others (and ``noise``) by the window row k − ``w0``; ``events`` = (physics
+    sample k, the others (and ``noise``) by the window row k − ``w0`` (the log-only ones of
+    one row: row 0); ``events`` = (physics
     step, values, next index) of the disturbance table; ``cur`` the last applied disturbance;
     ``delayed`` the ring of saturated commands ((d, 2), d = control delay)."""
     qpos, qvel, ctrl, qfrc, xfrc, clock, dofs = mj
@@ -56,11 +57,13 @@ def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, no
     ev_step, ev_val, ev_next = events
     limit, fall, half = limit_fall_half
     n_delay = delayed.shape[0]
+    full_log = qpos_log.shape[0] > 1  # else one row, overwritten (a verdict-only episode)
     for k in range(k0, k1):
         r = k - w0
+        lr = r if full_log else 0
         x = state[k]
         read_state(qpos, qvel, x)
-        qpos_log[r, :] = qpos
+        qpos_log[lr, :] = qpos
         if not abs(x[4]) <= fall:  # also catches NaN
             return k, FALLEN
         meas = x
@@ -68,12 +71,12 @@ def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, no
             meas = measured[r]
             for j in range(6):
                 meas[j] = x[j] + noise[r, j]
-        kernels.control(law, t[k], meas, reference[r], cparams, cstate, u_cmd[r], signals[r])
+        kernels.control(law, t[k], meas, reference[r], cparams, cstate, u_cmd[lr], signals[lr])
         if k == n_ctrl:  # the last sample: recorded, nothing more to simulate
             if k:
                 u[k, 0], u[k, 1] = u[k - 1, 0], u[k - 1, 1]
             return k, LAST_SAMPLE
-        T1, T2 = u_cmd[r, 0], u_cmd[r, 1]
+        T1, T2 = u_cmd[lr, 0], u_cmd[lr, 1]
         if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):
             return k, BAD_TORQUE
         T1, T2 = min(max(T1, -limit), limit), min(max(T2, -limit), limit)  # saturation
@@ -87,7 +90,7 @@ def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, no
         i0 = k * ratio
         begin = i0
         if not (ev_next[0] < ev_step.shape[0] and ev_step[ev_next[0]] == i0):
-            dist[r, :] = cur  # nothing switches at the start of this period
+            dist[lr, :] = cur  # nothing switches at the start of this period
         while ev_next[0] < ev_step.shape[0] and ev_step[ev_next[0]] < i0 + ratio:
             e = ev_step[ev_next[0]]
             for _ in range(e - begin):
@@ -98,7 +101,7 @@ def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, no
             qfrc[dofs[0]], qfrc[dofs[1]] = v[0], v[1]
             xfrc[3], xfrc[4], xfrc[5], xfrc[0], xfrc[1], xfrc[2] = v[2], v[3], v[4], v[5], v[6], v[7]
             if e == i0:
-                dist[r, :] = v
+                dist[lr, :] = v
             begin = e
             ev_next[0] += 1
         for _ in range(i0 + ratio - begin):
@@ -197,13 +200,13 @@ def stepper(ep: Episode, pl: Plan) -> Callable[[int], bool]:
         traj.n = ep.k if outcome == RUNNING else ep.k + 1
         if outcome == RUNNING:
             return True
-        r = ep.k - ep.w0
+        lr = min(ep.k - ep.w0, ep.log_rows - 1)
         if outcome == LAST_SAMPLE:
             ep.end(traj.status, traj.reason)
         elif outcome == FALLEN:
             ep.observe()  # reads the same state again and ends with the Python loop's reason
         elif outcome == BAD_TORQUE:
-            ep.act(traj.u_cmd[r].copy(), traj.signals[r].copy())  # ends with its reason
+            ep.act(traj.u_cmd[lr].copy(), traj.signals[lr].copy())  # ends with its reason
         else:
             ep.end("diverged", f"MuJoCo instability (bad qacc/qpos/qvel) after t = {float(traj.t[ep.k]):.3f} s")
         return False

@@ -51,10 +51,15 @@ class Episode:
     controller sees (None once the episode has ended: a fall, a divergence, the end), then
     :meth:`act` applies the torques [T1, T2] (N·m, saturated at the torque limit) and steps
     the physics to sample k + 1. :func:`simulate` and the Gymnasium environment both drive it.
+    ``window``: rows of the per-sample arrays but t, state and u (a streamed episode);
+    ``verdict_only``: the commands, disturbances, signals and poses
+    (:data:`mip_mj.trajectory.LOG_ONLY_FIELDS`) get one row, overwritten every sample, and
+    the result holds t, state and u (what the verdict reads: a sweep's episodes).
     """
 
     def __init__(self, scenario: Scenario, params: MipParams | None = None, seed: int | None = None,
-                 keep_mjcf: bool = False, window: int | None = None, data_cache: DataCache | None = None) -> None:
+                 keep_mjcf: bool = False, window: int | None = None, data_cache: DataCache | None = None,
+                 verdict_only: bool = False) -> None:
         seed = scenario.seed if seed is None else seed
         params = episode_params(scenario, seed) if params is None else params
         seeds = Seeds.from_seed(seed)
@@ -78,7 +83,14 @@ class Episode:
         self.signal_names: tuple[str, ...] = ()
         #: Rows of the window (the per-sample arrays but t, state, u): all samples unless streamed.
         self.rows = n_ctrl + 1 if window is None else max(1, min(int(window), n_ctrl + 1))
-        self.traj = Trajectory.allocate(n_ctrl + 1, model.nq, (), window=self.rows, seed=seed, params=params,
+        if verdict_only and window is not None:
+            raise ValueError("a verdict-only episode is not streamed")
+        #: Rows of the LOG_ONLY_FIELDS: the window's, or 1 (overwritten each sample) for an
+        #: episode that keeps only what its verdict reads (t, state, u: a sweep's).
+        self.verdict_only = verdict_only
+        self.log_rows = 1 if verdict_only else self.rows
+        self.traj = Trajectory.allocate(n_ctrl + 1, model.nq, (), window=self.rows, log_rows=self.log_rows,
+                                        seed=seed, params=params,
                                         controller=scenario.controller.name, model=model,
                                         mjcf=spec.to_xml() if keep_mjcf else None)
         self.traj.t[:] = np.arange(n_ctrl + 1) * sim.control_period
@@ -125,7 +137,7 @@ class Episode:
     def record_signals(self, names: tuple[str, ...]) -> None:
         """Make room for a controller's internals (before the first step)."""
         self.signal_names = self.traj.signal_names = tuple(names)
-        self.traj.signals = np.zeros((self.rows, len(names)))
+        self.traj.signals = np.zeros((self.log_rows, len(names)))
 
     def end(self, status: str, reason: str) -> None:
         self.traj.status, self.traj.reason, self.ended = status, reason, True
@@ -138,7 +150,7 @@ class Episode:
         k, traj = self.k, self.traj
         r = k - self.w0  # the sample's row in the window
         x = self.smap.read(self.data, traj.state[k])
-        traj.qpos[r] = self.data.qpos
+        traj.qpos[min(r, self.log_rows - 1)] = self.data.qpos
         traj.n = k + 1
         phi = x[4]
         if not abs(phi) <= self.fall:  # also catches NaN
@@ -159,7 +171,7 @@ class Episode:
         ``sim.control_delay`` of d, apply the command of sample k − d, zero for k < d);
         False once ended."""
         k, traj = self.k, self.traj
-        r = k - self.w0
+        r = min(k - self.w0, self.log_rows - 1)  # the sample's row of the log-only fields
         traj.u_cmd[r] = cmd
         if signals is not None:
             traj.signals[r] = signals
@@ -205,11 +217,11 @@ class Episode:
 
     def result(self, share: bool = False) -> Trajectory:
         """The valid part of the trajectory (``measured`` = the state where there is no noise);
-        of a streamed episode, only its :meth:`Trajectory.kept` fields. ``share``: when every
+        of a streamed or a verdict-only episode, only its :meth:`Trajectory.kept` fields. ``share``: when every
         sample is valid, the episode's own arrays, not a copy (for a caller that drops the
         Episode, as :func:`simulate` does: a sweep episode saves ~1 ms)."""
         traj = self.traj
-        if self.streamed:
+        if self.streamed or self.verdict_only:
             return traj.kept()
         if self.noise is None:
             traj.measured[: traj.n] = traj.state[: traj.n]  # the controller saw the true state
@@ -252,6 +264,8 @@ def run(ep: Episode, controller: controllers.Controller | None = None, sink: Chu
     first) to its end, handing ``every`` control periods at a time to ``sink`` (None: the
     whole episode in one chunk); its MjData then goes back to ``data_cache``. Arguments as
     in :func:`simulate`."""
+    if sink is not None and ep.verdict_only:
+        raise ValueError("a verdict-only episode keeps no samples to log")
     try:
         return _run(ep, ep.scenario, sink, every or ep.n_ctrl + 1, on_model, controller, keep_on_interrupt)
     finally:

@@ -63,13 +63,15 @@ class Trajectory:
 
     @classmethod
     def allocate(cls, n: int, nq: int, signal_names: tuple[str, ...], window: int | None = None,
-                 **fields) -> Trajectory:
-        """``n`` zero samples; the :data:`WINDOW_FIELDS` get ``window`` rows when given."""
+                 log_rows: int | None = None, **fields) -> Trajectory:
+        """``n`` zero samples; the :data:`WINDOW_FIELDS` get ``window`` rows when given, and the
+        :data:`LOG_ONLY_FIELDS` among them ``log_rows`` (1: overwritten every sample)."""
         z, w = np.zeros, n if window is None else window
+        lw = w if log_rows is None else log_rows
         return cls(
-            t=z(n), state=z((n, 6)), measured=z((w, 6)), reference=z((w, 6)), u_cmd=z((w, 2)),
-            u=z((n, 2)), disturbance=z((w, len(DISTURBANCE_NAMES))), signals=z((w, len(signal_names))),
-            qpos=z((w, nq)), signal_names=tuple(signal_names), **fields,
+            t=z(n), state=z((n, 6)), measured=z((w, 6)), reference=z((w, 6)), u_cmd=z((lw, 2)),
+            u=z((n, 2)), disturbance=z((lw, len(DISTURBANCE_NAMES))), signals=z((lw, len(signal_names))),
+            qpos=z((lw, nq)), signal_names=tuple(signal_names), **fields,
         )
 
     def truncated(self) -> Trajectory:
@@ -122,3 +124,6 @@ RECORD_FIELDS = ("signal_names", "status", "reason", "n", "seed", "params", "con
 #: read only these: 72 B per sample); the others are held for one chunk at a time.
 KEPT_FIELDS = ("t", "state", "u")
 WINDOW_FIELDS = tuple(k for k in ARRAY_FIELDS if k not in KEPT_FIELDS)
+#: The window fields the loop writes and never reads back from an earlier sample: an episode
+#: that keeps only what its verdict reads (a sweep's) holds one row of each, overwritten.
+LOG_ONLY_FIELDS = ("u_cmd", "disturbance", "signals", "qpos")

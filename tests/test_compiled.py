@@ -6,10 +6,10 @@ import pytest
 from conftest import registered
 
 from mip_mj import compiled_loop, controllers, native
-from mip_mj.episode import Episode, make_controller, python_stepper, simulate
+from mip_mj.episode import Episode, make_controller, python_stepper, run, simulate
 from mip_mj.plant import compile_model
 from mip_mj.scenario import validate
-from mip_mj.trajectory import ARRAY_FIELDS
+from mip_mj.trajectory import ARRAY_FIELDS, KEPT_FIELDS, LOG_ONLY_FIELDS, WINDOW_FIELDS
 
 BUILT_IN = ("h2", "h2smc", "smc", "pid", "ibsmc", "optimal_smc")
 
@@ -81,6 +81,36 @@ def test_a_fall_and_a_bad_torque_end_both_loops_alike(monkeypatch):
     a, b, _ = both(huge, monkeypatch)
     assert a.status == "diverged" and "controller returned torque" in a.reason
     assert_identical(a, b)
+
+
+VERDICT_CASES = {
+    "disturbances, noise, delay": lambda: scenario("h2smc", MIXED, control_delay=2),
+    "a fall": lambda: validate({"sim": {"duration": 3.0}, "controller": {"name": "ibsmc"},
+                                "disturbances": [{"target": "wheel_torque", "shape": "pulse", "magnitude": 1.0,
+                                                  "start": 0.5, "duration": 1.0}]}),
+    "a bad torque": lambda: validate({"sim": {"duration": 1.0}, "initial": {"phi": 0.05},
+                                      "controller": {"name": "pid", "params": {"k_pphi": 1e12}}}),
+}
+
+
+@pytest.mark.parametrize("python_loop", [False, True])
+@pytest.mark.parametrize("case", VERDICT_CASES)
+def test_a_verdict_only_episode_keeps_what_its_verdict_reads_bit_for_bit(case, python_loop, monkeypatch):
+    """A sweep's episodes keep one overwritten row of the commands, disturbances, signals and
+    poses: their t, state, u, status and reason are the whole episode's, on both loops."""
+    if python_loop:
+        monkeypatch.setenv(compiled_loop.PYTHON_LOOP_ENV, "1")
+    sc = VERDICT_CASES[case]()
+    whole = simulate(sc)
+    ep = Episode(sc, verdict_only=True)
+    lean = run(ep, make_controller(sc))
+    assert (lean.status, lean.reason, lean.n) == (whole.status, whole.reason, whole.n)
+    for f in KEPT_FIELDS:
+        assert np.array_equal(getattr(lean, f), getattr(whole, f), equal_nan=True), f
+    assert all(len(getattr(lean, f)) == 0 for f in WINDOW_FIELDS)
+    assert all(len(getattr(ep.traj, f)) == 1 for f in LOG_ONLY_FIELDS)
+    with pytest.raises(ValueError, match="verdict-only"):
+        run(Episode(sc, verdict_only=True), make_controller(sc), sink=lambda chunk: None)
 
 
 def test_controller_state_after_the_compiled_episode_equals_the_python_one(monkeypatch):

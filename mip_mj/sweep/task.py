@@ -78,7 +78,7 @@ def _prepare(sc: Scenario, index: int, seed: int, factors: Factors) -> _Prepared
     row: dict[str, Any] = {"index": index, "seed": seed, **{k: getattr(params, k) for k in TABLE1}}
     try:
         ctrl = designed(ep)
-        episode = Episode(ep, params, seed, data_cache=_DATA)
+        episode = Episode(ep, params, seed, data_cache=_DATA, verdict_only=True)  # its row reads t, state, u
     except Exception as e:  # reported as the episode's row when its turn comes
         return _Prepared(row, ep, None, None, e, time.perf_counter() - t0)
     return _Prepared(row, ep, episode, ctrl, None, time.perf_counter() - t0)
