@@ -178,6 +178,12 @@ def table(r: dict[str, Any]) -> str:
     lines += [f"{label:58s} {v['us_per_step']:9.2f} {1e6 / v['us_per_step']:10.0f} {v['ratio_to_bare']:7.2f}"
               f"  ({v['bare_us']:.2f})  [{v['us_per_step'] / h['median']:.2f}]" for label, v in rows]
     lines += sweep_lines(r["sweep"])
+    plain = on["on_us"] * h["median"] / on["off_us"]  # a plain loop (timers on), at the run's median load
+    lines.append(f"against a plain mj_step loop with the bindings' timers on ({plain:.2f} µs/step at the run's "
+                 f"median load): the logged run "
+                 f"{r['run_with_logs']['us_per_step'] / plain:.2f}×, the run without logs "
+                 f"{r['run_without_logs']['us_per_step'] / plain:.2f}×, the sweep episode "
+                 f"{r['sweep']['us_per_step'] / plain:.2f}×")
     lines += [f"python -m mip_mj.run disturbance, whole process: {r['command_wall_s']:.2f} s (warm numba cache), "
               f"{r['command_first_run_s']:.2f} s (empty cache: the first run after install)",
               f"linear model, H2-SMC, 10 s at 1 kHz: {r['linear_10s_episode_s']:.3f} s"]
