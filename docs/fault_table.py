@@ -117,9 +117,9 @@ def cases() -> list[Case]:
     plug = ["--plugin", "faultplug"]
     sweep_faulty = faulty_sweep("Faulty", 3, 2)
     return [
-        Case("Ctrl-C 5 s into a 300 s run", [*RUN, "disturbance", "--set", "sim.duration=300", "--out", "o"],
+        Case("Ctrl-C 5 s into a 1200 s run", [*RUN, "disturbance", "--set", "sim.duration=1200", "--out", "o"],
              signal_after=(5.0, signal.SIGINT), look=mcap_look),
-        Case("SIGTERM 5 s into a 300 s run", [*RUN, "disturbance", "--set", "sim.duration=300", "--out", "o"],
+        Case("SIGTERM 5 s into a 1200 s run", [*RUN, "disturbance", "--set", "sim.duration=1200", "--out", "o"],
              signal_after=(5.0, signal.SIGTERM), look=mcap_look),
         Case("a controller raises at 0.2 s", [*RUN, "tiny.yaml", *plug, "--set", "controller.name=faultplug:Raises",
                                               "--out", "o"], before=write_tiny, look=mcap_look),

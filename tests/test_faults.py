@@ -155,7 +155,7 @@ def test_an_interrupted_run_keeps_finalized_logs_and_exits_130(tmp_path):
     procs = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
         out = tmp_path / sig.name
-        cmd = [sys.executable, "-m", "mip_mj.run", "disturbance", "--set", "sim.duration=300", "--out", str(out)]
+        cmd = [sys.executable, "-m", "mip_mj.run", "disturbance", "--set", "sim.duration=1200", "--out", str(out)]
         procs[sig] = out, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     for sig, (out, proc) in procs.items():
         _wait_for(lambda out=out: any(p.stat().st_size > 50_000 for p in out.glob(".*.mcap.part-*")))  # 1st chunk
