@@ -85,9 +85,9 @@ class Episode:
         self.rows = n_ctrl + 1 if window is None else max(1, min(int(window), n_ctrl + 1))
         if verdict_only and window is not None:
             raise ValueError("a verdict-only episode is not streamed")
+        self.verdict_only = verdict_only
         #: Rows of the LOG_ONLY_FIELDS: the window's, or 1 (overwritten each sample) for an
         #: episode that keeps only what its verdict reads (t, state, u: a sweep's).
-        self.verdict_only = verdict_only
         self.log_rows = 1 if verdict_only else self.rows
         self.traj = Trajectory.allocate(n_ctrl + 1, model.nq, (), window=self.rows, log_rows=self.log_rows,
                                         seed=seed, params=params,
@@ -217,9 +217,9 @@ class Episode:
 
     def result(self, share: bool = False) -> Trajectory:
         """The valid part of the trajectory (``measured`` = the state where there is no noise);
-        of a streamed or a verdict-only episode, only its :meth:`Trajectory.kept` fields. ``share``: when every
-        sample is valid, the episode's own arrays, not a copy (for a caller that drops the
-        Episode, as :func:`simulate` does: a sweep episode saves ~1 ms)."""
+        of a streamed or a verdict-only episode, only its :meth:`Trajectory.kept` fields.
+        ``share``: when every sample is valid, the episode's own arrays, not a copy (for a
+        caller that drops the Episode, as :func:`simulate` does: a sweep episode saves ~1 ms)."""
         traj = self.traj
         if self.streamed or self.verdict_only:
             return traj.kept()
