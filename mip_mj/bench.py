@@ -21,7 +21,6 @@ import json
 import os
 import platform
 import shutil
-import statistics
 import sys
 import tempfile
 import time
@@ -108,14 +107,11 @@ def whole_run(long: float, short: float, logs: bool, bare: BareStep) -> dict[str
     return {"seconds": t_long - t_short, **figure(t_long - t_short, (b1 + b2) / 2, round((long - short) / 0.001))}
 
 
-def paired_bare_timers(bare: BareStep, repeat: int = 5) -> dict[str, float]:
+def paired_bare_timers(bare: BareStep) -> dict[str, float]:
     """The bare loop with MuJoCo's timers as the bindings leave them (on: what a plain
     ``mj_step`` loop pays) and off (as every loop here steps), medians of alternate runs, µs."""
-    on, off = [], []
-    for _ in range(repeat):
-        on.append(bare.loop_us(timers=True))
-        off.append(bare.loop_us())
-    return {"on_us": statistics.median(on), "off_us": statistics.median(off)}
+    on_us, off_us = paired(lambda: bare.loop_us(timers=True), bare, own_time=True)
+    return {"on_us": on_us, "off_us": off_us}
 
 
 def linear_episode_s() -> float:
