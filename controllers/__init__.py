@@ -13,6 +13,7 @@ from mip_mj.controllers.base import (
     allow_plugins,
     available,
     check_params,
+    effective_params,
     lookup,
     make,
     parameter_model,
@@ -21,5 +22,5 @@ from mip_mj.controllers.base import (
     unregister,
 )
 
-__all__ = ["Controller", "SmallSignal", "allow_plugins", "available", "check_params", "lookup", "make",
+__all__ = ["Controller", "SmallSignal", "allow_plugins", "available", "check_params", "effective_params", "lookup", "make",
            "parameter_model", "plugins", "register", "unregister"]

@@ -262,6 +262,13 @@ def check_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
     return {k: getattr(checked, k) for k in checked.model_fields_set}
 
 
+def effective_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
+    """Every parameter controller ``name`` runs with, its defaults included, JSON-ready (what
+    the logs, the .json summary and results.csv record)."""
+    checked = parameter_model(lookup(name)).model_validate(params)
+    return checked.model_dump(mode="json")
+
+
 def make(name: str, A: np.ndarray, B: np.ndarray, dt: float, **params: Any) -> Controller:
     """Build a controller by registry name with its (validated) parameters; a design that
     cannot be made (e.g. an unstable surface) raises ValueError."""

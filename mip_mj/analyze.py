@@ -4,7 +4,11 @@ sampled-data analysis of the scenario's controller on the linear model (:mod:`mi
 Prints the spectral radius ρ of the small-signal loop, zero-order-hold sampled at the
 control period with ``sim.control_delay``, at nominal and on every corner of the scenario's
 ±fraction box (the sweep section's, else ``robot.randomize``), and lists the corners
-predicted to fail (ρ ≥ 1). ``--boundary-layer`` also prints the sampling-aware boundary
+predicted to fail (ρ ≥ 1), the fast-mode stability degree 1 − ρ_fast (:mod:`mip_mj.stability`:
+the slow near-integrator modes left out) at nominal and on the worst corner, and the robust
+margin (:mod:`mip_mj.robust_margin`): the largest scaling of the box with every robot stable,
+corners and a global search of the interior, with the interior's worst robot beside the worst
+corner (``--no-margin`` skips it: ~3 s). ``--boundary-layer`` also prints the sampling-aware boundary
 layer of the controller (:func:`mip_mj.sampled.sampling_aware_boundary_layer`). Exit code 0
 when the loop is Schur on every corner, 1 when some corner is predicted to fail, 2 for bad
 input (including a controller with no small-signal law).
@@ -21,10 +25,13 @@ import numpy as np
 
 from mip_mj import options
 from mip_mj import scenario as scenario_mod
+from mip_mj.controllers import effective_params
 from mip_mj.exit_codes import Exit, command
 from mip_mj.preflight import design
+from mip_mj.robust_margin import BoxPoint, RobustMargin, robust_margin
 from mip_mj.sampled import GAIN_MARGIN, Analysis, analyse_law, box, sampling_aware_boundary_layer
 from mip_mj.scenario import Scenario, ScenarioError
+from mip_mj.stability import SLOW_BAND
 
 
 def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
@@ -35,6 +42,7 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set controller.params.boundary_layer=0.001")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument("--no-margin", action="store_true", help="skip the robust margin (the interior search)")
     p.add_argument("--boundary-layer", action="store_true",
                    help=f"also compute the sampling-aware boundary layer (gain margin {GAIN_MARGIN:g})")
     options.add_to(p)
@@ -50,15 +58,36 @@ def analyse(sc: Scenario) -> Analysis:
     return analyse_law(law, box(sc), sc.sim.control_period, sc.sim.control_delay)
 
 
-def record(sc: Scenario, an: Analysis) -> dict[str, Any]:
-    """The analysis as a JSON-ready dict (corners: index, factors, ρ, predicted failure)."""
+def margin(sc: Scenario, an: Analysis) -> RobustMargin | None:
+    """The robust margin over the scenario's box (None without one)."""
+    if not an.box.names:
+        return None
+    return robust_margin(design(sc).small_signal(), sc.base_params(), an.box.names, an.box.fraction, an.dt,
+                         an.delay, seed=sc.seed)
+
+
+def _point(p: BoxPoint, fraction: float) -> dict[str, Any]:
+    return {"factors": p.factors(fraction), "robustness": p.robustness, "corner": p.corner}
+
+
+def record(sc: Scenario, an: Analysis, rm: RobustMargin | None = None) -> dict[str, Any]:
+    """The analysis as a JSON-ready dict (corners: index, factors, ρ, ρ_fast, predicted failure)."""
     failing = set(an.failing)
-    return {"scenario": sc.name, "source": sc.source, "controller": sc.controller.name,
-            "params": sc.controller.params, "control_period": an.dt, "control_delay": an.delay,
-            "fraction": an.box.fraction, "names": list(an.box.names), "nominal_rho": an.nominal_rho,
-            "max_rho": an.max_rho, "failing": an.failing, "schur": an.schur,
-            "corners": [{"index": c.index, "factors": c.factors, "rho": r, "fails": i in failing}
-                        for i, (c, r) in enumerate(zip(an.box.corners, an.rho, strict=True))]}
+    worst = an.worst
+    rec = {"scenario": sc.name, "source": sc.source, "controller": sc.controller.name,
+           "params": effective_params(sc.controller.name, sc.controller.params), "control_period": an.dt,
+           "control_delay": an.delay, "fraction": an.box.fraction, "names": list(an.box.names),
+           "nominal_rho": an.nominal_rho, "nominal_fast_degree": an.nominal.fast_degree,
+           "worst_corner": worst, "worst_corner_fast_degree": None if worst is None else an.modes[worst].fast_degree,
+           "max_rho": an.max_rho, "failing": an.failing, "schur": an.schur,
+           "corners": [{"index": c.index, "factors": c.factors, "rho": m.rho, "rho_fast": m.rho_fast,
+                        "fails": i in failing} for i, (c, m) in enumerate(zip(an.box.corners, an.modes, strict=True))]}
+    if rm is not None:
+        rec["robust_margin"] = {"scale": rm.scale, "percent": rm.percent, "corner_scale": rm.corner_scale,
+                                "capped": rm.capped, "worst_is_corner": rm.worst_is_corner,
+                                "worst_corner": _point(rm.worst_corner, rm.fraction),
+                                "worst_interior": _point(rm.worst_interior, rm.fraction)}
+    return rec
 
 
 def corner_label(factors: dict[str, float]) -> str:
@@ -81,7 +110,22 @@ def text(sc: Scenario, an: Analysis) -> str:
              + (f"{len(an.failing)}/{len(an.rho)} corners predicted to fail" if an.rho else
                 f"the nominal robot is predicted to {'hold' if an.schur else 'fail'}")]
     lines += [f"  #{i:<4d} ρ = {an.rho[i]:.4f}  {corner_label(an.box.corners[i].factors)}" for i in an.failing]
+    worst = an.worst
+    lines.append(f"fast-mode stability degree 1 − ρ_fast (slow modes below {SLOW_BAND:g} rad/s left out): nominal "
+                 f"{an.nominal.fast_degree:.4f}" + ("" if worst is None else
+                                                     f", worst corner #{worst} {an.modes[worst].fast_degree:.4f}"))
     return "\n".join(lines)
+
+
+def margin_text(rm: RobustMargin) -> str:
+    """The robust margin's lines."""
+    where = "a corner" if rm.worst_is_corner else "inside the box"
+    cap = " (the search's cap)" if rm.capped else ""
+    return "\n".join([
+        f"robust margin  stable up to ×{rm.scale:.3f} the box = ±{rm.percent:.1f} %{cap} "
+        f"(corners alone: ×{rm.corner_scale:.3f})",
+        f"  on the box: worst corner robustness {rm.worst_corner.robustness:+.4f}, interior search's worst "
+        f"{rm.worst_interior.robustness:+.4f}: the least stable robot is {where}"])
 
 
 @command
@@ -90,7 +134,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.analyze") 
     options.apply(args)
     sc = scenario_mod.load(args.scenario, args.set)
     an = analyse(sc)
-    rec = record(sc, an)
+    rm = None if args.no_margin else margin(sc, an)
+    rec = record(sc, an, rm)
     if args.boundary_layer:
         try:
             rec["sampling_aware_boundary_layer"] = sampling_aware_boundary_layer(sc)
@@ -100,6 +145,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.analyze") 
         print(json.dumps(rec, indent=2))
     else:
         print(text(sc, an))
+        if rm is not None:
+            print(margin_text(rm))
         if args.boundary_layer:
             print(f"sampling-aware boundary_layer {rec['sampling_aware_boundary_layer']:.6g} "
                   f"(Schur on every corner with the switching gain ×{GAIN_MARGIN:g})")

@@ -26,6 +26,7 @@ from mip_mj.episode import DataCache, Episode, make_controller, simulate
 from mip_mj.outcome import evaluate
 from mip_mj.plant import model_spec
 from mip_mj.scenario import Scenario, Sweep, load
+from mip_mj.stability import law_of
 from mip_mj.sweep import episode_scenario, episode_seeds, run_episode, task
 
 ROBUSTNESS = "robustness"
@@ -86,7 +87,7 @@ def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 
                 lap("loop")
                 traj = ep.result(share=True)  # as simulate() hands it over
                 lap("result")
-                evaluate(ep_sc, traj)
+                evaluate(ep_sc, traj, law_of(ctrl))
                 lap("metrics")
                 cache.give(ep.data)
     return best

@@ -16,14 +16,15 @@ from typing import Any
 import mujoco
 
 import mip_mj
-from mip_mj.controllers import Controller
-from mip_mj.episode import ChunkSink, episode_params, simulate
+from mip_mj.controllers import Controller, effective_params
+from mip_mj.episode import ChunkSink, episode_params, make_controller, simulate
 from mip_mj.logs import log_process, npz
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.outcome import Outcome, evaluate
 from mip_mj.output import release, unique_stem, write_atomic
 from mip_mj.params import MipParams
 from mip_mj.scenario import Scenario
+from mip_mj.stability import law_of
 from mip_mj.summary import as_json
 from mip_mj.trajectory import Trajectory
 from mip_mj.windows import disturbance_windows
@@ -130,8 +131,10 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
     ``interrupted``) and the logs of what ran are still written; any error while writing
     removes the unfinished files and is raised."""
     pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
+    controller = make_controller(sc) if controller is None else controller
     params = episode_params(sc, sc.seed) if params is None else params
     meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
+            "controller_params": effective_params(sc.controller.name, sc.controller.params),
             "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
                     "source": sc.source}}
     mcap = (mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every,
@@ -163,7 +166,7 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
         if logs:
             logs.abort()
         raise
-    outcome = evaluate(sc, traj)
+    outcome = evaluate(sc, traj, law_of(controller))
     record = as_json(sc, traj, outcome, [str(f) for f in files.values()])
     if ".npz" in files:
         npz_meta = {**meta, "status": traj.status, "reason": traj.reason}

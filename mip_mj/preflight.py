@@ -5,13 +5,16 @@ and timestep, and the episode's memory and log size against their limits.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
+from mip_mj import sampled
 from mip_mj.controllers import Controller
 from mip_mj.episode import make_controller
 from mip_mj.exit_codes import one_line
 from mip_mj.plant import MODEL_PATH, model_spec
 from mip_mj.scenario import Scenario, ScenarioError
+from mip_mj.stability import law_of
 
 MB = 1 << 20
 #: Default limits (MiB), raised with ``--max-memory`` / ``--max-log-size``.
@@ -94,6 +97,23 @@ def design(sc: Scenario) -> Controller:
         return make_controller(sc)
     except ValueError as e:
         raise ScenarioError(f"{sc.source}: controller: {e}") from None
+
+
+def announce(sc: Scenario, ctrl: Controller, quiet: bool = False) -> str | None:
+    """What the sampled-data analysis predicts for the scenario's loop (nominal and its box's
+    corners, :func:`mip_mj.sampled.preflight`), printed before anything is simulated (on stdout
+    unless ``quiet``: a command printing JSON), with a warning on stderr when it predicts
+    instability; the line is returned (None: the controller has no small-signal law)."""
+    found = sampled.preflight(sc, law_of(ctrl))
+    if found is None:
+        return None
+    line, unstable = found
+    if not quiet:
+        print(line, flush=True)
+    if unstable:
+        print(f"warning: {sc.source}: the analysis predicts an unstable sampled loop (limit cycles or falls): "
+              f"{line.split(': ', 1)[1]}", file=sys.stderr, flush=True)
+    return line
 
 
 def check(sc: Scenario, limits: Limits, mcap: bool = True, rerun: bool = True,

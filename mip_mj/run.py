@@ -18,6 +18,7 @@ from mip_mj.exit_codes import Exit, RunFailedError, command, one_line
 from mip_mj.logged_episode import run_logged
 from mip_mj.outcome import evaluate
 from mip_mj.scenario import Scenario, ScenarioError
+from mip_mj.stability import law_of
 from mip_mj.summary import as_json, side_by_side, text
 
 
@@ -61,7 +62,7 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
         except ValueError as e:
             raise ScenarioError(f"--compare: {e}") from None
         traj = simulate(variant, controller=ctrl)
-        records.append(as_json(variant, traj, evaluate(variant, traj), []))
+        records.append(as_json(variant, traj, evaluate(variant, traj, law_of(ctrl)), []))
     if as_json_out:
         print(json.dumps(records, indent=2))
     else:
@@ -78,12 +79,14 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> i
     sc, ctrl = prepare(args)
     if args.compare:
         return compare(sc, [n.strip() for n in args.compare.split(",") if n.strip()], args.json)
+    analysis = preflight.announce(sc, ctrl, quiet=args.json)
     out_dir = Path(args.out or sc.logging.out)
     try:
         traj, outcome, record = run_logged(sc, out_dir, sc.logging.mcap and not args.no_mcap,
                                            sc.logging.rerun and not args.no_rerun, controller=ctrl)
     except Exception as e:  # the episode itself ends with a status; this is the disk or the writers
         raise RunFailedError(f"cannot write logs in {out_dir}: {one_line(e)} (no unfinished file left)") from e
+    record["analysis"] = analysis
     print(json.dumps(record, indent=2) if args.json else text(record))
     if traj.status == "interrupted":
         print(f"interrupted: {traj.reason}; the logs hold the run up to there", file=sys.stderr)

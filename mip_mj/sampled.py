@@ -14,6 +14,7 @@ asymptotically stable exactly when the spectral radius ρ of the augmented matri
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -22,43 +23,13 @@ import numpy as np
 from mip_mj.controllers import SmallSignal, lookup, make, parameter_model
 from mip_mj.linear import discretize, state_space
 from mip_mj.params import MipParams
-from mip_mj.scenario import Scenario, ScenarioError, Sweep
-from mip_mj.sweep.designs import design
+from mip_mj.scenario import Scenario, ScenarioError
+from mip_mj.stability import Modes, closed_loop, modes, spectral_radius  # noqa: F401 (re-exported)
 
-#: A corner is predicted to fail when ρ ≥ 1 (not Schur).
-SCHUR_LIMIT = 1.0
 #: The margin of the sampling-aware boundary layer: Schur with the switching gain γ/δ doubled
 #: (6 dB). A spectral-radius margin (ρ ≤ ρ_max < 1) cannot serve here: the slow modes of every
 #: design sit at |z| = e^{−T/τ} ≈ 0.999 at 1 kHz whatever δ is.
 GAIN_MARGIN = 2.0
-
-
-def closed_loop(Phi: np.ndarray, Gam: np.ndarray, law: SmallSignal, delay: int = 0) -> np.ndarray:
-    """The closed-loop matrix on [x_k; z_k; u_{k−1}; …; u_{k−d}] (6 + nz + 2d states).
-
-    x_{k+1} = Φ x_k + Γ u_{k−d}, z_{k+1} = F z_k + G x_k, u_k = −K x_k − K_z z_k, and the
-    register shifts by one (the error is the state: reference 0)."""
-    n, m, nz = Phi.shape[0], Gam.shape[1], law.F.shape[0]
-    N = n + nz + m * delay
-    M = np.zeros((N, N))
-    command = np.zeros((m, N))  # u_k as a row block on the augmented state
-    command[:, :n], command[:, n:n + nz] = -law.K, -law.K_z
-    M[:n, :n] = Phi
-    M[n:n + nz, :n], M[n:n + nz, n:n + nz] = law.G, law.F
-    if delay == 0:
-        M[:n] += Gam @ command
-        return M
-    r = n + nz  # first register slot: u_{k−1} after the shift holds u_k
-    M[:n, r + m * (delay - 1):] = Gam  # applied: u_{k−d}, the last slot
-    M[r:r + m] = command
-    for j in range(1, delay):
-        M[r + m * j:r + m * (j + 1), r + m * (j - 1):r + m * j] = np.eye(m)
-    return M
-
-
-def spectral_radius(M: np.ndarray) -> float:
-    """max |eig(M)|."""
-    return float(np.abs(np.linalg.eigvals(M)).max())
 
 
 @dataclass(frozen=True)
@@ -98,26 +69,37 @@ def box(sc: Scenario) -> Box:
         fraction, names = sc.robot.randomize.fraction, sc.robot.randomize.names
     else:
         return Box(0.0, (), corner_plant(-1, base, {}, dt), ())
-    n = 2 ** len(names)
-    factors = design(Sweep(method="corners", fraction=fraction, names=names, episodes=n), 0, n)
-    corners = tuple(corner_plant(i, base, f or {}, dt) for i, f in enumerate(factors))
+    # the order of mip_mj.sweep.designs.design(method="corners", n=2^k): tests/test_sampled.py
+    signs = itertools.product((-1.0, 1.0), repeat=len(names))
+    factors = [{n: 1.0 + fraction * v for n, v in zip(names, row, strict=True)} for row in signs]
+    corners = tuple(corner_plant(i, base, f, dt) for i, f in enumerate(factors))
     return Box(fraction, tuple(names), corner_plant(-1, base, {}, dt), corners)
 
 
 @dataclass(frozen=True)
 class Analysis:
-    """Spectral radius of the sampled small-signal loop at nominal and on each corner."""
+    """The sampled small-signal loop's modes (:class:`mip_mj.stability.Modes`) at nominal and on
+    each corner (in corner order)."""
 
     dt: float  # s
     delay: int  # control periods
     box: Box
-    nominal_rho: float
-    rho: tuple[float, ...]  # per corner, in corner order
+    nominal: Modes
+    modes: tuple[Modes, ...]
+
+    @property
+    def nominal_rho(self) -> float:
+        return self.nominal.rho
+
+    @property
+    def rho(self) -> tuple[float, ...]:
+        """The spectral radius on each corner."""
+        return tuple(m.rho for m in self.modes)
 
     @property
     def failing(self) -> list[int]:
-        """Indices of the corners predicted to fail (ρ ≥ 1)."""
-        return [i for i, r in enumerate(self.rho) if r >= SCHUR_LIMIT]
+        """Indices of the corners predicted to fail (not asymptotically stable: ρ ≥ 1 − SCHUR_TOL)."""
+        return [i for i, m in enumerate(self.modes) if not m.stable]
 
     @property
     def max_rho(self) -> float:
@@ -126,14 +108,40 @@ class Analysis:
 
     @property
     def schur(self) -> bool:
-        """Schur at nominal and on every corner."""
-        return self.max_rho < SCHUR_LIMIT
+        """Stable at nominal and on every corner."""
+        return self.nominal.stable and not self.failing
+
+    @property
+    def worst(self) -> int | None:
+        """The corner of smallest stability robustness (:attr:`Modes.robustness`), None without corners."""
+        return min(range(len(self.modes)), key=lambda i: self.modes[i].robustness) if self.modes else None
 
 
 def analyse_law(law: SmallSignal, bx: Box, dt: float, delay: int = 0) -> Analysis:
-    """ρ of ``law`` in closed loop with the nominal plant and with every corner of ``bx``."""
-    rho = tuple(spectral_radius(closed_loop(c.Phi, c.Gam, law, delay)) for c in bx.corners)
-    return Analysis(dt, delay, bx, spectral_radius(closed_loop(bx.nominal.Phi, bx.nominal.Gam, law, delay)), rho)
+    """The modes of ``law`` in closed loop with the nominal plant and with every corner of ``bx``."""
+    def at(c: Corner) -> Modes:
+        return modes(closed_loop(c.Phi, c.Gam, law, delay), dt)
+
+    return Analysis(dt, delay, bx, at(bx.nominal), tuple(at(c) for c in bx.corners))
+
+
+def preflight(sc: Scenario, law: SmallSignal | None) -> tuple[str, bool] | None:
+    """What the analysis predicts for the scenario before it runs: one line, and whether it
+    predicts instability (at nominal or on some corner of the scenario's box); None for a
+    controller without a small-signal law."""
+    if law is None:
+        return None
+    an = analyse_law(law, box(sc), sc.sim.control_period, sc.sim.control_delay)
+    where = f"{1e3 * an.dt:g} ms, delay {an.delay}"
+    nominal = (f"stable at nominal (1 − ρ_fast {an.nominal.fast_degree:.3f})" if an.nominal.stable
+               else f"UNSTABLE at nominal (ρ {an.nominal_rho:.4f})")
+    line = f"analysis   sampled small-signal loop ({where}): {nominal}"
+    if an.modes:
+        held = len(an.modes) - len(an.failing)
+        worst = an.worst
+        line += (f"; stable on {held}/{len(an.modes)} corners of ±{100 * an.box.fraction:g} %"
+                 f" (worst #{worst}: robustness {an.modes[worst].robustness:+.3f})")
+    return line, not an.schur
 
 
 def schur_boundary_layer(law_for: Callable[[float], SmallSignal], bx: Box, dt: float, delay: int = 0,
@@ -142,7 +150,7 @@ def schur_boundary_layer(law_for: Callable[[float], SmallSignal], bx: Box, dt: f
     (ρ < 1) on every corner of ``bx``. Assumes a larger δ (a weaker switching gain γ/δ)
     never makes a corner unstable (tests/test_sampled.py scans it); checks the bracket."""
     def schur(delta: float) -> bool:
-        return analyse_law(law_for(delta), bx, dt, delay).max_rho < SCHUR_LIMIT
+        return analyse_law(law_for(delta), bx, dt, delay).schur
 
     lo, hi = bracket
     if not schur(hi):
@@ -158,7 +166,7 @@ def schur_boundary_layer(law_for: Callable[[float], SmallSignal], bx: Box, dt: f
 def boundary_layer_law(sc: Scenario) -> Callable[[float], SmallSignal]:
     """δ → the small-signal law of the scenario's controller (designed on its nominal model,
     at its control period) with ``boundary_layer`` = δ."""
-    A, B = state_space(sc.base_params())
+    A, B = state_space(sc.design_params())  # designed where the scenario's controller is
     spec, dt = sc.controller, sc.sim.control_period
     if "boundary_layer" not in parameter_model(lookup(spec.name)).model_fields:
         raise ScenarioError(f"{sc.source}: controller.name: {spec.name!r} has no boundary_layer")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from mip_mj.controllers import effective_params
 from mip_mj.outcome import Outcome
 from mip_mj.paper import PAPER_TABLE2
 from mip_mj.params import TABLE1
@@ -22,7 +23,10 @@ ROWS = (  # metric key, label, unit
     ("final_position_error", "final position error", "m"),
     ("effort", "control effort", "N²m²s"),
     ("peak_torque", "peak torque", "N·m"),
-    ("chattering", "chattering (TV of u)", "N·m/s"),
+    ("chattering", "torque activity (TV of u)", "N·m/s"),
+    ("oscillation_amplitude", "limit cycle amplitude (tail)", "N·m"),
+    ("heading_error", "heading error (tail)", "rad"),
+    ("sampled_rho_fast", "fast-mode radius ρ_fast", "1"),
 )
 
 
@@ -41,6 +45,7 @@ def as_json(scenario: Scenario, traj: Trajectory, outcome: Outcome, files: list[
         "scenario": scenario.name,
         "source": scenario.source,
         "controller": scenario.controller.name,
+        "controller_params": effective_params(scenario.controller.name, scenario.controller.params),
         "seed": traj.seed,
         "params": traj.params.as_dict(),
         "randomized": scenario.robot.randomize is not None,
@@ -51,6 +56,8 @@ def as_json(scenario: Scenario, traj: Trajectory, outcome: Outcome, files: list[
         "margin": outcome.margin,
         "nearest_criterion": outcome.nearest,
         "margins": outcome.margins,
+        "requirements": {k: {"value": r.value, "limit": r.limit, "unit": r.unit, "robustness": r.robustness,
+                             "holds": r.holds} for k, r in outcome.requirements.items()},
         "event_time": outcome.event_time,
         "duration": traj.duration,
         "metrics": outcome.metrics,
@@ -70,8 +77,9 @@ def text(record: dict[str, Any]) -> str:
         lines.append("parameters " + "  ".join(f"{k}={p[k]:.4g}" for k in TABLE1))
     verdict = "PASS" if record["success"] else "FAIL"
     lines.append(f"verdict    {verdict}" + ("" if record["success"] else ": " + "; ".join(record["failures"])))
-    lines.append(f"margin     {record['margin']:+.3f}  (nearest criterion: {record['nearest_criterion']}; "
+    lines.append(f"margin     {record['margin']:+.3f}  (nearest requirement: {record['nearest_criterion']}; "
                  "1 − value/limit, < 0 fails, ≤ −1 a fall)")
+    lines.append("robustness " + "  ".join(f"{k} {r['robustness']:+.3f}" for k, r in record["requirements"].items()))
     lines.append(f"metrics (from t = {record['event_time']:g} s)")
     paper = record["paper_table2"]
     header = f"  {'':34s} {'this run':>10s}" + (f" {'paper':>10s}" if paper else "")

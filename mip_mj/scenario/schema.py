@@ -152,15 +152,24 @@ class SensorNoise(_Strict):
 
 
 class Success(_Strict):
-    max_abs_phi: PositiveFloat = 0.35  # rad, never exceeded
+    """The episode's requirements (:mod:`mip_mj.outcome`: each gets a signed robustness value;
+    None leaves one out). The tail is the last half of the response window (event → end)."""
+
+    max_abs_phi: PositiveFloat = 0.35  # rad, never exceeded (whole episode)
     max_final_position_error: PositiveFloat | None = 0.05  # m, |x - x_ref| at the end
     max_settling_time: PositiveFloat | None = None  # s, position and pendulum
     fall_angle: PositiveFloat = 1.0  # rad: |φ| beyond this ends the episode as a fall
-    # N·m/s, total variation of the applied torques per second from the event (metric
-    # ``chattering``): a limit cycle fails. Measured on robustness.yaml (δ = 1e-3, 1 kHz):
-    # nominal 0.51, ±25 % draws and corners that hold 0.28–1.38, sampled-data limit cycles
-    # (the torque flipping sign every step) 54–977, 419–977 on the corners. None: no limit.
-    max_chattering: PositiveFloat | None = 10.0
+    # N·m: the amplitude of a limit cycle of the applied torques over the tail (mip_mj.oscillation:
+    # coherent above the noise floor and not decaying). Measured (README "Verdicts"): holding
+    # robots, noise-free or with sensor noise up to 0.05 rad/s on φ̇, 0; sampled-data limit
+    # cycles 0.026-0.28 N·m. None: no limit.
+    max_oscillation: PositiveFloat | None = 1e-3
+    # rad: |ψ − ψ_ref| (wrapped) over the tail; a robot that turns away or spins fails.
+    max_heading_error: PositiveFloat | None = 0.1
+    # the robot's own sampled small-signal loop (its parameter set, the controller's law, the
+    # control period and delay: mip_mj.stability) must be asymptotically stable: an unstable
+    # loop fails even where nothing excited it. Controllers without a small-signal law skip it.
+    sampled_stability: bool = True
 
 
 class Logging(_Strict):

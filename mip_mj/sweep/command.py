@@ -105,7 +105,8 @@ def plan(args: argparse.Namespace) -> Plan:
     limits = options.apply(args)
     sc, sweep, master, n = settings(args)
     timeout = options.episode_timeout(args, sc)
-    preflight.check(sc, limits)  # every episode runs this scenario's model and controller design
+    ctrl = preflight.check(sc, limits)  # every episode runs this scenario's model and controller design
+    preflight.announce(sc, ctrl, quiet=args.json)
     out = Path(args.out or Path("sweeps") / f"{sc.name}_{master}")
     config = {"scenario": sc.model_dump(mode="json"), "master_seed": master, "episodes": n}
     done, held = prepare_out(out, config, args.resume)

@@ -22,13 +22,19 @@ from typing import IO, Any
 import numpy as np
 
 from mip_mj.metrics import response_metrics
+from mip_mj.outcome import REQUIREMENTS, VERDICT_METRICS
 from mip_mj.output import write_atomic
 from mip_mj.params import TABLE1
 from mip_mj.scenario import ScenarioError
 
 METRIC_KEYS = tuple(response_metrics(np.array([0.0, 1.0]), np.zeros(2), np.zeros(2), np.zeros((2, 2)), 0.0, 0.0))
-#: ``margin``: the episode's robustness margin (:mod:`mip_mj.outcome`), after its verdict.
-COLUMNS = ("index", "seed", *TABLE1, "success", "status", "reason", "margin", *METRIC_KEYS)
+#: ``margin``: the episode's robustness margin (:mod:`mip_mj.outcome`), after its verdict; then the
+#: metrics, the verdict's own (oscillation, heading, the sampled loop's radii), one robustness
+#: value per requirement (empty where it was not evaluated) and the controller's parameters (JSON,
+#: defaults included).
+ROBUSTNESS_KEYS = tuple(f"robustness_{k}" for k in REQUIREMENTS)
+COLUMNS = ("index", "seed", *TABLE1, "success", "status", "reason", "margin", *METRIC_KEYS, *VERDICT_METRICS,
+           *ROBUSTNESS_KEYS, "controller_params")
 
 
 def _csv_value(v: Any) -> str:

@@ -10,16 +10,18 @@ executor, and any batch it runs in, gives the same rows.
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from mip_mj.controllers import Controller
+from mip_mj.controllers import Controller, effective_params
 from mip_mj.episode import DataCache, Episode, make_controller, run
 from mip_mj.outcome import ERROR_MARGIN, evaluate
 from mip_mj.params import TABLE1, MipParams
 from mip_mj.scenario import Scenario, Sweep
+from mip_mj.stability import law_of
 from mip_mj.sweep.designs import Factors, episode_scenario
 
 #: (episode index, episode seed, design factors or None).
@@ -75,13 +77,22 @@ def _prepare(sc: Scenario, index: int, seed: int, factors: Factors) -> _Prepared
     """Draw, design and build one episode (model compiled, arrays allocated), not run yet."""
     t0 = time.perf_counter()
     ep, params = episode_scenario(sc, sc.sweep or Sweep(), seed, factors)
-    row: dict[str, Any] = {"index": index, "seed": seed, **{k: getattr(params, k) for k in TABLE1}}
+    row: dict[str, Any] = {"index": index, "seed": seed, **{k: getattr(params, k) for k in TABLE1},
+                           "controller_params": _controller_params(ep)}
     try:
         ctrl = designed(ep)
         episode = Episode(ep, params, seed, data_cache=_DATA, verdict_only=True)  # its row reads t, state, u
     except Exception as e:  # reported as the episode's row when its turn comes
         return _Prepared(row, ep, None, None, e, time.perf_counter() - t0)
     return _Prepared(row, ep, episode, ctrl, None, time.perf_counter() - t0)
+
+
+def _controller_params(sc: Scenario) -> str:
+    """The controller's parameters, defaults included, as one JSON string (a results.csv cell)."""
+    try:
+        return json.dumps(effective_params(sc.controller.name, sc.controller.params), sort_keys=True)
+    except ValueError as e:  # a bad declaration is the episode's error, reported when it runs
+        return json.dumps({"error": str(e)})
 
 
 def _finish(p: _Prepared) -> dict[str, Any]:
@@ -94,9 +105,10 @@ def _finish(p: _Prepared) -> dict[str, Any]:
         assert p.episode is not None
         # No log sink: the whole episode in one chunk (one compiled call; workers ignore Ctrl-C).
         traj = run(p.episode, p.controller, data_cache=_DATA)
-        out = evaluate(p.scenario, traj)
+        out = evaluate(p.scenario, traj, law_of(p.controller))
         row.update(success=out.success, status=traj.status, reason="; ".join(out.failures), margin=out.margin)
         row.update(out.metrics)
+        row.update({f"robustness_{k}": v for k, v in out.margins.items()})
     except Exception as e:  # a crashing episode is a recorded failure, and the sweep goes on
         row.update(success=False, status="error", reason=f"{type(e).__name__}: {e}", margin=ERROR_MARGIN)
     row["wall_s"] = p.setup_s + time.perf_counter() - t0
