@@ -22,5 +22,5 @@ from mip_mj.controllers.base import (
     unregister,
 )
 
-__all__ = ["Controller", "SmallSignal", "allow_plugins", "available", "check_params", "effective_params", "lookup", "make",
-           "parameter_model", "plugins", "register", "unregister"]
+__all__ = ["Controller", "SmallSignal", "allow_plugins", "available", "check_params", "effective_params", "lookup",
+           "make", "parameter_model", "plugins", "register", "unregister"]

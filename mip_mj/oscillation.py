@@ -4,7 +4,7 @@ is still converging.
 
 A limit cycle is judged on the **tail**: the last half of the response window (from the
 event to the end), at least :data:`MIN_TAIL_S` and at most :data:`MAX_TAIL_S` long. Each
-torque channel is detrended (a least-squares line removed) and its autocovariance (ACF) is
+torque channel is detrended (a least-squares cubic removed: the response still converging) and its autocovariance (ACF) is
 read past its first lags (from :data:`FIRST_LAG` of the tail's length: noise shaped by the
 loop has died out there, a periodic part's ACF is periodic at every lag):
 
@@ -50,6 +50,8 @@ import numpy as np
 TAIL_FRACTION = 0.5
 MIN_TAIL_S = 1.0
 MAX_TAIL_S = 10.0
+#: The trend removed from the tail (a cubic: a converging response, smooth over the tail).
+TREND_DEGREE = 3
 #: ACF zero crossings needed past FIRST_LAG (4 periods).
 MIN_CROSSINGS = 8
 #: The ACF is read from this fraction of the tail's length on (up to half of it): a periodic
@@ -101,6 +103,14 @@ def tail_start(t0: float, t_end: float) -> float:
     return max(t_end - length, min(t0, t_end))
 
 
+def detrended(y: np.ndarray) -> np.ndarray:
+    """``y`` less its least-squares polynomial of degree TREND_DEGREE over the tail: the
+    response still converging (smooth over seconds) is removed, an oscillation of four or more
+    periods in the tail is not."""
+    x = np.linspace(-1.0, 1.0, len(y))
+    return y - np.polynomial.polynomial.polyval(x, np.polynomial.polynomial.polyfit(x, y, TREND_DEGREE))
+
+
 def autocovariance(y: np.ndarray) -> np.ndarray:
     """Unbiased autocovariance of ``y`` (mean removed by the caller) at lags 0 … len(y)//2."""
     n = len(y)
@@ -123,9 +133,7 @@ def channel(y: np.ndarray, dt: float, t_from: float = math.nan, index: int = 0) 
     n = len(y)
     if n < 4 * MIN_CROSSINGS or not np.isfinite(y).all():
         return Oscillation(0.0, None, 0.0, 0.0, index, t_from)
-    k = np.arange(n, dtype=float)
-    a, b = np.polyfit(k, y, 1)
-    e = y - (a * k + b)
+    e = detrended(y)
     half = n // 2
     first, last = float(np.sqrt(np.mean(e[:half] ** 2))), float(np.sqrt(np.mean(e[half:] ** 2)))
     if max(first, last) < QUIET_RMS:
@@ -156,8 +164,7 @@ def channel(y: np.ndarray, dt: float, t_from: float = math.nan, index: int = 0) 
 def sustained(y: np.ndarray, noise_rms: float) -> float:
     """The sinusoid-equivalent amplitude (N·m) of the detrended ``y`` beyond what noise of RMS
     ``noise_rms`` explains, with NOISE_SLACK for the linear prediction: √2·√(RMS² − (slack·σ)²)."""
-    k = np.arange(len(y), dtype=float)
-    e = y - np.polyval(np.polyfit(k, y, 1), k)
+    e = detrended(y)
     excess = float(np.mean(e ** 2)) - (NOISE_SLACK * noise_rms) ** 2
     return math.sqrt(2.0 * excess) if excess > 0 else 0.0
 

@@ -20,6 +20,15 @@ disturbances:
 success:
   max_abs_phi: 0.35
   max_final_position_error: 0.05
+# The worst-case search (python -m mip_mj.falsify robustness) also varies what the scenario claims
+# the robot rejects besides its parameters: the pulse's start, length and size up to the paper's
+# 1 N m, and a start tilted by up to ~1.1 deg either way.
+falsify:
+  ranges:
+    disturbances.0.start: [3.0, 5.0]
+    disturbances.0.duration: [0.5, 1.0]
+    disturbances.0.magnitude: [0.8, 1.0]
+    initial.phi: [-0.02, 0.02]
 sweep:
   method: uniform
   fraction: 0.25

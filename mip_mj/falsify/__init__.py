@@ -8,6 +8,6 @@
 
 from mip_mj.falsify.command import main, parse_args, summary_text
 from mip_mj.falsify.outputs import write_outputs
-from mip_mj.falsify.search import Box, Search, box_of, search
+from mip_mj.falsify.search import Search, Space, search, space_of
 
-__all__ = ["Box", "Search", "box_of", "main", "parse_args", "search", "summary_text", "write_outputs"]
+__all__ = ["Search", "Space", "main", "parse_args", "search", "space_of", "summary_text", "write_outputs"]

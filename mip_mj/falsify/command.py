@@ -1,5 +1,7 @@
-"""``python -m mip_mj.falsify SCENARIO`` (or ``mip-mj falsify``): search the scenario's ±X % box
-for the robot with the smallest robustness margin (differential evolution, :mod:`.search`).
+"""``python -m mip_mj.falsify SCENARIO`` (or ``mip-mj falsify``): search the scenario's ±X % box,
+and the scenario values its ``falsify.ranges`` state, for a robot that fails a requirement
+or a sweep threshold (:mod:`.search`: the analysis' worst points first, then differential
+evolution one requirement at a time).
 
 The box is the scenario's ``sweep`` section's fraction and names, else ``robot.randomize``'s;
 every episode uses the scenario's seed (``--set seed=N`` to change it), ``--seed`` seeds the
@@ -21,7 +23,7 @@ from mip_mj import options, preflight
 from mip_mj import scenario as scenario_mod
 from mip_mj.exit_codes import Exit, command
 from mip_mj.falsify.outputs import write_outputs
-from mip_mj.falsify.search import Search, box_of, search
+from mip_mj.falsify.search import Search, search, space_of
 from mip_mj.params import TABLE1
 from mip_mj.scenario import ScenarioError
 from mip_mj.sweep import Progress, run_local, run_ray
@@ -34,6 +36,9 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p.add_argument("--list", action=scenario_mod.ListShipped)
     p.add_argument("--budget", type=int, default=120, help="episodes to evaluate at most (default 120)")
     p.add_argument("--seed", type=int, help="optimizer seed (default: the scenario's seed)")
+    p.add_argument("--stop-at-failure", action="store_true", help="stop at the first generation with a failure")
+    p.add_argument("--no-analysis", action="store_true",
+                   help="do not start from the sampled-data analysis' worst points (a blind search)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes")
     p.add_argument("--executor", choices=("local", "ray"), default="local")
     p.add_argument("--ray-address", help="an existing Ray cluster (default: a local Ray runtime)")
@@ -46,20 +51,27 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
 
 def summary_text(result: Search, files: list[Path], wall_s: float) -> str:
     """The terminal summary: what was searched, the first failure, the worst robot."""
-    box = result.box
-    lines = [f"search     differential evolution on ±{100 * box.fraction:g} % of {', '.join(box.names)}; "
+    space = result.space
+    ranges = "".join(f", {k} in [{lo:g}, {hi:g}]" for k, lo, hi in space.ranges)
+    lines = [f"search     ±{100 * space.fraction:g} % of {', '.join(space.names)}{ranges}; "
              f"budget {result.budget}, seed {result.seed}",
              f"evaluated  {len(result.rows)} episodes in {result.generations} generation(s), {wall_s:.1f} s "
              f"(stopped: {result.stopped})"]
     first, w = result.first_failure, result.worst
     if first is not None:
-        lines.append(f"first failure after {first['index'] + 1} episode(s) (index {first['index']}): "
-                     f"margin {first['margin']:+.3f}  {first['reason']}")
+        why = first["reason"] or "beyond a sweep threshold"
+        lines.append(f"first failure after {first['index'] + 1} episode(s) (index {first['index']}, "
+                     f"{result.phases[first['index']]}): margin {first['margin']:+.3f}  {why}")
+    closest = result.worst_by_objective()
+    if closest:
+        lines.append("closest    " + "  ".join(f"{k} {v:+.3f}" for k, (_, v) in closest.items()))
     if w is not None:
         f = result.factors[w["index"]]
         lines.append(f"worst      index {w['index']}, margin {w['margin']:+.4f}  {w['reason'] or 'holds'}")
         lines.append("  robot    " + "  ".join(f"{k}={w[k]:.4g} (×{f[k]:.3f})" if k in f else f"{k}={w[k]:.4g}"
                                              for k in TABLE1))
+        if space.ranges:
+            lines.append("  values   " + "  ".join(f"{k}={f[k]:.4g}" for k, _, _ in space.ranges))
     smallest = f" (smallest margin {w['margin']:+.4f})" if w else ""
     verdict = ("FAIL: a failing robot found" if result.found_failure
                else "PASS: no failing robot within the budget" + smallest)
@@ -73,7 +85,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") 
     args = parse_args(argv, prog)
     limits = options.apply(args)
     sc = scenario_mod.load(args.scenario, args.set)
-    box = box_of(sc)
+    space = space_of(sc)
     seed = sc.seed if args.seed is None else args.seed
     if args.budget < 1 or args.workers < 1 or seed < 0:
         raise ScenarioError("--budget and --workers must be >= 1 and --seed >= 0")
@@ -95,7 +107,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") 
     progress = Progress(args.budget, 0)
     started = time.perf_counter()
     try:
-        result = search(sc, box, args.budget, seed, run_tasks, on_row=lambda _: progress.update())
+        result = search(sc, space, args.budget, seed, run_tasks, on_row=lambda _: progress.update(),
+                        stop_at_failure=args.stop_at_failure, use_analysis=not args.no_analysis)
     finally:
         progress.close()
     wall = time.perf_counter() - started

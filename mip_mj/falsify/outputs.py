@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from mip_mj.falsify.search import Search
+from mip_mj.falsify.search import Search, failed
 from mip_mj.params import TABLE1
 from mip_mj.scenario import Scenario, Sweep
 from mip_mj.sweep import standalone_scenario, write_csv, write_scenario
@@ -27,7 +27,7 @@ def convergence_figure(result: Search, path: Path, title: str) -> Path:
     rows = sorted(result.rows, key=lambda r: r["index"])
     n = np.arange(1, len(rows) + 1)
     m = np.array([margin(r) for r in rows])
-    ok = np.array([bool(r["success"]) for r in rows])
+    ok = np.array([not failed(result.scenario, r) for r in rows])
     fig, ax = plt.subplots(figsize=(7, 3.8))
     ax.scatter(n[ok], m[ok], s=10, c="tab:green", label="episode holds")
     ax.scatter(n[~ok], m[~ok], s=14, c="tab:red", marker="x", label="episode fails")
@@ -57,11 +57,15 @@ def record(sc: Scenario, result: Search, wall_s: float, workers: str) -> dict[st
     """``search.json``: what was searched, how, and what was found."""
     w, first = result.worst, result.first_failure
     return {
-        "scenario": sc.name, "source": sc.source, "optimizer": "scipy.optimize.differential_evolution",
-        "names": list(result.box.names), "fraction": result.box.fraction, "budget": result.budget,
+        "scenario": sc.name, "source": sc.source,
+        "optimizer": "analysis' worst points, Latin hypercube, then differential evolution one objective a generation",
+        "names": list(result.space.names), "fraction": result.space.fraction,
+        "ranges": {k: [lo, hi] for k, lo, hi in result.space.ranges}, "budget": result.budget,
         "seed": result.seed, "episode_seed": sc.seed, "evaluated": len(result.rows),
         "generations": result.generations, "stopped": result.stopped, "found_failure": result.found_failure,
         "episodes_to_first_failure": None if first is None else first["index"] + 1,
+        "first_failure_phase": None if first is None else result.phases[first["index"]],
+        "closest_by_objective": {k: {"index": i, "value": v} for k, (i, v) in result.worst_by_objective().items()},
         "worst": None if w is None else {
             "index": w["index"], "margin": w["margin"], "success": w["success"], "reason": w["reason"],
             "factors": result.factors[w["index"]], "params": {k: w[k] for k in TABLE1}},
@@ -75,7 +79,7 @@ def write_outputs(sc: Scenario, result: Search, out: Path, wall_s: float, worker
     write_csv(files[0], sorted(result.rows, key=lambda r: r["index"]))
     if result.rows:
         files.append(convergence_figure(result, out / "convergence.png",
-                                        f"{sc.name}: differential evolution, ±{100 * result.box.fraction:g} %"))
+                                        f"{sc.name}: worst-case search, ±{100 * result.space.fraction:g} %"))
     path = worst_scenario(sc, result, out)
     if path is not None:
         files.append(path)

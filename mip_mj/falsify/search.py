@@ -1,61 +1,87 @@
-"""The worst-case search: differential evolution over the scenario's ±fraction box for the
-robot with the smallest robustness margin (:mod:`mip_mj.outcome`).
+"""The worst-case search: robots (and scenario values) that fail, found requirement by
+requirement so that one requirement cannot mask another.
 
-A candidate is v ∈ [−EDGE, EDGE]^k, clipped to [−1, 1]^k: the robot ``factors = 1 + fraction·v``
-times the scenario's own parameters (exactly a sweep design's factors), run as a sweep task
-(:func:`mip_mj.sweep.run_episode`) with the scenario's seed; its objective is the margin.
-Each generation is one batch of episodes handed to an executor (local processes, Ray); its rows
-are put back in candidate order, so the search depends on its seed only, not on the workers.
+**Space.** A candidate is v ∈ [−EDGE, EDGE]^k clipped to [−1, 1]^k: the parameter box (each
+named parameter × (1 + fraction·v_i), exactly a sweep design's factors) and the scenario's
+``falsify.ranges`` (each key at lo + (v + 1)/2·(hi − lo)). Clipping gives the box's faces and
+corners, where a parametric box's worst case often lies, positive probability.
 
-Why scipy's ``differential_evolution``: it is a population method (a generation is a batch of
-independent episodes, which the sweep's executors run in parallel through its ``workers``
-map hook), it searches a bounded box natively (the ±X % box, no penalty or transform), it
-needs no gradient and tolerates the margin's jumps (a fall is −1…−2, a limit cycle just below
-0), it is seeded (same seed → same candidates) and it is already a dependency. ``dual_annealing``
-is sequential (one episode at a time); ``cma`` would add a dependency and handles box bounds by
-repair; Ψ-TaLiRo (``psy-taliro``) optimizes temporal-logic robustness with these same optimizers
-underneath, which the margin already replaces.
+**Objectives.** Every episode yields one robustness value per requirement
+(:mod:`mip_mj.outcome`: ``robustness_<name>`` in its row) and the sweep's thresholds read as
+bounds on one episode (``sweep_tilt``: max |φ| against ``max_p95_abs_phi_deg``,
+``sweep_settling``, ``sweep_margin``): a robot beyond a p95 bound is a counterexample to it
+once 5 % of the box is like it, so a sweep that fails a threshold and this search state the
+same verdict. A fall counts as the worst value of every objective. An episode **fails** when
+its verdict fails or it is beyond a sweep bound.
+
+**Search.** (1) The analysis' worst points first: the corners of the box ranked by the
+sampled loop's stability robustness (:mod:`mip_mj.sampled`, cheap: no episode), and the
+global interior search's least stable robot (:mod:`mip_mj.robust_margin`). (2) A Latin
+hypercube. (3) Generations of differential evolution (rand-to-best/1/bin) in which each
+generation works on one objective: its population is the archive's best points *under that
+objective* (every episode ever run serves every objective), the objectives taken in turn,
+the ones closest to failing first. The minimum over requirements (the margin) is one of
+them; searched alone it climbs whichever requirement is nearest everywhere (the tilt) and
+never sees a small region where another fails (masking: Zhang, Hasuo & Arcaini, CAV 2019).
+
+Deterministic given its seed: candidates depend only on the rows, which are put back in
+candidate order whatever the executor.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import differential_evolution
+from scipy.stats import qmc
 
-from mip_mj.scenario import Scenario, ScenarioError
+from mip_mj.outcome import REQUIREMENTS
+from mip_mj.scenario import Scenario, ScenarioError, with_values
 from mip_mj.sweep import Task
-from mip_mj.sweep.statistics import margin
+from mip_mj.sweep.statistics import margin, settle
 
 #: Runs sweep tasks and yields their rows (in any order): a sweep executor bound to its scenario.
 RunTasks = Callable[[list[Task]], Iterable[dict[str, Any]]]
 
-#: The population is POPSIZE × (number of varied parameters) robots per generation.
-POPSIZE = 2
-
-#: The optimizer searches [−EDGE, EDGE]^k and each coordinate is clipped to the box [−1, 1]:
-#: the box's faces and corners, where a parametric box's worst case often lies, get positive
-#: probability (a third of the initial coordinates sit on a face) instead of none.
+#: The optimizer searches [−EDGE, EDGE]^k and each coordinate is clipped to the box [−1, 1].
 EDGE = 1.5
+#: Episodes per generation: max(MIN_BATCH, 2 × the dimension).
+MIN_BATCH = 8
+#: The analysis' worst points evaluated first (at most a quarter of the budget).
+ANALYSIS_SEEDS = 8
+#: Differential evolution's weight and crossover rate.
+WEIGHT, CROSSOVER = 0.7, 0.9
 
 
 @dataclass(frozen=True)
-class Box:
-    """The searched box: each named parameter within ±fraction of the scenario's value."""
+class Space:
+    """The searched space: the parameter box (``names`` within ±``fraction``) and the scenario
+    values of ``ranges`` ((key, lo, hi), SI)."""
 
     names: tuple[str, ...]
     fraction: float
+    ranges: tuple[tuple[str, float, float], ...] = ()
+
+    @property
+    def dim(self) -> int:
+        return len(self.names) + len(self.ranges)
 
     def factors(self, v: np.ndarray) -> dict[str, float]:
-        """A point v as factors (×the scenario's parameters), v clipped to [−1, 1]^k."""
-        return {n: 1.0 + self.fraction * float(min(max(x, -1.0), 1.0)) for n, x in zip(self.names, v, strict=True)}
+        """A point v (clipped to [−1, 1]) as a task's factors: parameter multipliers, then the
+        scenario values by key."""
+        c = np.clip(np.asarray(v, float), -1.0, 1.0)
+        out = {n: 1.0 + self.fraction * float(x) for n, x in zip(self.names, c, strict=False)}
+        for (key, lo, hi), x in zip(self.ranges, c[len(self.names):], strict=True):
+            out[key] = lo + 0.5 * (float(x) + 1.0) * (hi - lo)
+        return out
 
 
-def box_of(sc: Scenario) -> Box:
-    """The scenario's box: its ``sweep`` section's fraction and names, else ``robot.randomize``'s."""
+def space_of(sc: Scenario) -> Space:
+    """The scenario's space: its ``sweep`` section's fraction and names, else ``robot.randomize``'s,
+    and its ``falsify.ranges`` (each checked: the scenario must accept both ends)."""
     spec = sc.sweep or sc.robot.randomize
     if spec is None:
         raise ScenarioError(f"{sc.source}: no box to search: the scenario has neither a sweep section "
@@ -63,24 +89,72 @@ def box_of(sc: Scenario) -> Box:
     if spec.fraction == 0 or not spec.names:
         raise ScenarioError(f"{sc.source}: {'sweep' if sc.sweep else 'robot.randomize'}: the box is empty "
                             "(fraction 0 or no names)")
-    return Box(tuple(spec.names), spec.fraction)
+    ranges = tuple((k, float(lo), float(hi)) for k, (lo, hi) in (sc.falsify.ranges if sc.falsify else {}).items())
+    for key, lo, hi in ranges:
+        for end in (lo, hi):
+            try:
+                with_values(sc, {key: end})
+            except ScenarioError as e:
+                raise ScenarioError(f"{sc.source}: falsify.ranges.{key}: {str(e).split(': ', 1)[-1]}") from None
+    return Space(tuple(spec.names), spec.fraction, ranges)
+
+
+def objectives(sc: Scenario) -> tuple[str, ...]:
+    """The objectives searched: every requirement, the sweep's bounds the scenario sets, the margin."""
+    sw = sc.sweep
+    bounds = () if sw is None else tuple(name for name, limit in (
+        ("sweep_tilt", sw.max_p95_abs_phi_deg), ("sweep_settling", sw.max_p95_settling_time),
+        ("sweep_margin", sw.min_margin)) if limit is not None)
+    return (*REQUIREMENTS, *bounds, "margin")
+
+
+def _bound(value: float | None, limit: float) -> float:
+    if value is None or not math.isfinite(value):
+        return -1.0
+    return 1.0 - value / limit if value <= limit else limit / value - 1.0
+
+
+def objective(sc: Scenario, row: dict[str, Any], name: str) -> float:
+    """A row's value under objective ``name`` (< 0: beyond it; 1 where it was not evaluated); an
+    episode that fell or raised scores its margin (≤ −1) under every objective."""
+    if row["status"] != "ok":
+        return margin(row)
+    sw = sc.sweep
+    if name == "margin":
+        return margin(row)
+    if name == "sweep_tilt":
+        return _bound(row.get("max_abs_phi_deg"), sw.max_p95_abs_phi_deg)
+    if name == "sweep_settling":
+        return _bound(settle(row), sw.max_p95_settling_time)
+    if name == "sweep_margin":
+        return margin(row) - sw.min_margin
+    v = row.get(f"robustness_{name}")
+    return 1.0 if v in (None, "") else float(v)
+
+
+def failed(sc: Scenario, row: dict[str, Any]) -> bool:
+    """Whether an episode is a counterexample: its verdict failed, or it is beyond a sweep bound."""
+    return not row["success"] or any(objective(sc, row, o) < 0 for o in objectives(sc) if o.startswith("sweep_"))
 
 
 class BudgetSpentError(Exception):
-    """Raised inside the optimizer once the episode budget is spent (it stops the search)."""
+    """Raised once the episode budget is spent, or a failure was found under ``stop_at_failure``."""
 
 
 @dataclass
 class Search:
-    """The evaluated episodes (sweep rows, in evaluation order), how many generations ran and why
-    the search stopped: ``budget``, ``converged`` (the population's margins all equal) or
-    ``interrupted`` (Ctrl-C; the episodes that finished are kept)."""
+    """The evaluated episodes (sweep rows, in evaluation order), their points and factors, how
+    many generations ran, and why the search stopped: ``budget``, ``failure`` (stopped at the
+    first failure, when asked) or ``interrupted`` (Ctrl-C; finished episodes are kept)."""
 
-    box: Box
+    space: Space
     budget: int
     seed: int
+    scenario: Scenario
     rows: list[dict[str, Any]] = field(default_factory=list)
+    points: list[np.ndarray] = field(default_factory=list)
     factors: dict[int, dict[str, float]] = field(default_factory=dict)  # episode index → its factors
+    phases: dict[int, str] = field(default_factory=dict)  # episode index → "analysis" | "design" | objective
     generations: int = 0
     stopped: str = "budget"
 
@@ -91,29 +165,67 @@ class Search:
 
     @property
     def first_failure(self) -> dict[str, Any] | None:
-        """The first evaluated episode that failed its criteria."""
-        return next((r for r in sorted(self.rows, key=lambda r: r["index"]) if not r["success"]), None)
+        """The first evaluated episode that is a counterexample (:func:`failed`)."""
+        return next((r for r in sorted(self.rows, key=lambda r: r["index"]) if failed(self.scenario, r)), None)
 
     @property
     def found_failure(self) -> bool:
         return self.first_failure is not None
 
+    def worst_by_objective(self) -> dict[str, tuple[int, float]]:
+        """Per objective: the index and value of the row that comes closest to failing it."""
+        out = {}
+        for o in objectives(self.scenario):
+            best = min(self.rows, key=lambda r: (objective(self.scenario, r, o), r["index"]), default=None)
+            if best is not None:
+                out[o] = (best["index"], objective(self.scenario, best, o))
+        return out
 
-def search(sc: Scenario, box: Box, budget: int, seed: int, run_tasks: RunTasks,
-           on_row: Callable[[dict[str, Any]], None] | None = None) -> Search:
-    """Minimize the margin over ``box`` with at most ``budget`` episodes; ``on_row`` sees each
-    row as it finishes. Never raises KeyboardInterrupt: it returns what was evaluated."""
-    result = Search(box, budget, seed)
-    k = len(box.names)
 
-    def batch(_func: Any, candidates: Iterable[np.ndarray]) -> list[float]:
-        xs = list(candidates)
-        todo = xs[: budget - len(result.rows)]
-        if not todo:
-            raise BudgetSpentError
+def analysis_points(sc: Scenario, space: Space, k: int, seed: int) -> list[np.ndarray]:
+    """Up to ``k`` points the sampled-data analysis ranks least stable: the box's corners by
+    their loop's stability robustness, and the interior search's worst robot where it is worse
+    than the k-th corner (the scenario ranges at their middle). None for a controller without a
+    small-signal law."""
+    from mip_mj import sampled
+    from mip_mj.preflight import design
+    from mip_mj.robust_margin import Scaled
+    from mip_mj.stability import law_of
+
+    law = law_of(design(sc))
+    if law is None or k <= 0:
+        return []
+    an = sampled.analyse_law(law, sampled.box(sc), sc.sim.control_period, sc.sim.control_delay)
+    order = sorted(range(len(an.modes)), key=lambda i: (an.modes[i].robustness, i))[:k]
+    mid = np.zeros(len(space.ranges))
+
+    def point(c: dict[str, float]) -> np.ndarray:
+        return np.concatenate([[(c[n] - 1.0) / space.fraction for n in space.names], mid])
+
+    pts = [point(an.box.corners[i].factors) for i in order]
+    inside = Scaled(law, sc.base_params(), space.names, space.fraction, sc.sim.control_period,
+                    sc.sim.control_delay).worst_inside(1.0, seed)
+    if not order or inside.robustness < an.modes[order[-1]].robustness:
+        pts.insert(min(1, len(pts)), np.concatenate([[inside.v[n] for n in space.names], mid]))
+    return pts[:k]
+
+
+def search(sc: Scenario, space: Space, budget: int, seed: int, run_tasks: RunTasks,
+           on_row: Callable[[dict[str, Any]], None] | None = None, stop_at_failure: bool = False,
+           use_analysis: bool = True) -> Search:
+    """Search ``space`` with at most ``budget`` episodes (see the module docstring); ``on_row``
+    sees each row as it finishes. Never raises KeyboardInterrupt: it returns what was evaluated."""
+    result = Search(space, budget, seed, sc)
+    rng = np.random.default_rng(seed)
+    batch_size = max(MIN_BATCH, 2 * space.dim)
+    goals = objectives(sc)
+
+    def evaluate(points: list[np.ndarray], phase: str) -> None:
+        todo = points[: budget - len(result.rows)]
         start = len(result.rows)
-        tasks = [(start + i, sc.seed, box.factors(x)) for i, x in enumerate(todo)]
+        tasks = [(start + i, sc.seed, space.factors(x)) for i, x in enumerate(todo)]
         result.factors.update({i: f for i, _, f in tasks})
+        result.phases.update({i: phase for i, _, _ in tasks})
         finished: list[dict[str, Any]] = []
         try:
             for row in run_tasks(tasks):
@@ -121,19 +233,54 @@ def search(sc: Scenario, box: Box, budget: int, seed: int, run_tasks: RunTasks,
                 if on_row is not None:
                     on_row(row)
         finally:  # an interrupted generation keeps its finished episodes
-            result.rows.extend(sorted(finished, key=lambda r: r["index"]))
+            finished.sort(key=lambda r: r["index"])
+            result.rows.extend(finished)
+            result.points.extend(np.asarray(todo[r["index"] - start], float) for r in finished)
         result.generations += 1
-        if len(todo) < len(xs):
-            raise BudgetSpentError
-        return [margin(r) for r in sorted(finished, key=lambda r: r["index"])]
+        if len(result.rows) >= budget or len(todo) < len(points):
+            raise BudgetSpentError("budget")
+        if stop_at_failure and result.found_failure:
+            raise BudgetSpentError("failure")
 
     try:
-        differential_evolution(lambda v: 0.0, [(-EDGE, EDGE)] * k, workers=batch, updating="deferred",
-                               popsize=POPSIZE, maxiter=budget, tol=0.0, polish=False, seed=seed,
-                               init="latinhypercube")
-        result.stopped = "converged"
-    except BudgetSpentError:
-        result.stopped = "budget"
+        k = min(ANALYSIS_SEEDS, budget // 4) if use_analysis else 0
+        first = analysis_points(sc, space, k, seed) if k else []
+        if first:
+            evaluate(first, "analysis")
+        design = qmc.LatinHypercube(d=space.dim, seed=seed).random(batch_size)
+        evaluate(list(EDGE * (2 * design - 1)), "design")
+        turn = 0
+        while True:
+            goal = _next_goal(sc, result, goals, turn)
+            turn += 1
+            evaluate(_generation(sc, result, goal, batch_size, rng), goal)
+    except BudgetSpentError as e:
+        result.stopped = str(e)
     except KeyboardInterrupt:
         result.stopped = "interrupted"
     return result
+
+
+def _next_goal(sc: Scenario, result: Search, goals: tuple[str, ...], turn: int) -> str:
+    """The objective of the next generation: those whose values vary over the archive (a flat
+    one gives the search nothing to follow), closest to failing first, taken in turn."""
+    values = {g: [objective(sc, r, g) for r in result.rows] for g in goals}
+    live = [g for g in goals if max(values[g]) - min(values[g]) > 1e-12] or ["margin"]
+    live.sort(key=lambda g: (min(values[g]), goals.index(g)))
+    return live[turn % len(live)]
+
+
+def _generation(sc: Scenario, result: Search, goal: str, size: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """``size`` trial points of rand-to-best/1/bin on the archive's best points under ``goal``."""
+    order = sorted(range(len(result.rows)), key=lambda i: (objective(sc, result.rows[i], goal), i))
+    elite = [result.points[i] for i in order[:max(size, 4)]]
+    best, dim = elite[0], len(elite[0])
+    trials = []
+    for i in range(size):
+        target = elite[i % len(elite)]
+        a, b = rng.choice(len(elite), size=2, replace=False)
+        mutant = target + WEIGHT * (best - target) + WEIGHT * (elite[a] - elite[b])
+        cross = rng.random(dim) < CROSSOVER
+        cross[rng.integers(dim)] = True
+        trials.append(np.clip(np.where(cross, mutant, target), -EDGE, EDGE))
+    return trials

@@ -8,6 +8,7 @@ from mip_mj.scenario.loading import (
     locate,
     parse_value,
     validate,
+    with_values,
 )
 from mip_mj.scenario.schema import (
     PARAM_NAMES,
@@ -15,6 +16,7 @@ from mip_mj.scenario.schema import (
     ControllerSpec,
     Design,
     Disturbance,
+    Falsify,
     Initial,
     Logging,
     Randomize,
@@ -30,7 +32,7 @@ from mip_mj.scenario.schema import (
 )
 
 __all__ = [
-    "PARAM_NAMES", "Actuator", "ControllerSpec", "Design", "Disturbance", "Initial", "ListShipped", "Logging",
+    "PARAM_NAMES", "Actuator", "ControllerSpec", "Design", "Disturbance", "Falsify", "Initial", "ListShipped", "Logging",
     "Randomize", "Reference", "Robot", "Scenario", "ScenarioError", "SensorNoise", "Sim", "Step", "Success", "Sweep",
-    "apply_override", "describe_shipped", "load", "locate", "parse_value", "validate",
+    "apply_override", "describe_shipped", "load", "locate", "parse_value", "validate", "with_values",
 ]

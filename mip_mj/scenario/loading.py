@@ -180,3 +180,12 @@ def _checked_controller(spec: ControllerSpec, source: str) -> ControllerSpec:
         problems = "; ".join(f"controller.{line}" for line in str(e).splitlines())
         raise ScenarioError(f"{source}: {problems}") from None
     return spec.model_copy(update={"params": params})
+
+
+def with_values(sc: Scenario, values: dict[str, float]) -> Scenario:
+    """``sc`` with scenario values set by their ``--set`` keys (``{"initial.phi": 0.02}``),
+    validated again; ScenarioError naming the key when one cannot be set."""
+    doc = sc.model_dump(mode="json")
+    for key, value in values.items():
+        apply_override(doc, f"{key}={float(value)!r}")
+    return validate(doc, sc.source or "<scenario>").model_copy(update={"source": sc.source})

@@ -196,6 +196,21 @@ class Sweep(_Strict):
     keep_worst: Annotated[int, Field(ge=0)] = 3
 
 
+class Falsify(_Strict):
+    """The worst-case search's space beyond the parameter box (mip_mj.falsify): scenario values,
+    by their ``--set`` key (``disturbances.0.magnitude``, ``initial.phi``, ...), each searched
+    within the closed interval [lo, hi] stated here (SI units of the key)."""
+
+    ranges: dict[str, tuple[float, float]] = {}
+
+    @model_validator(mode="after")
+    def _check(self) -> Falsify:
+        for key, (lo, hi) in self.ranges.items():
+            if not lo < hi:
+                raise ValueError(f"ranges.{key}: lo ({lo}) must be below hi ({hi})")
+        return self
+
+
 class Scenario(_Strict):
     name: str = "scenario"
     description: str = ""
@@ -212,6 +227,7 @@ class Scenario(_Strict):
     logging: Logging = Logging()
     paper: Literal["table2", "none"] = "none"  # compare metrics with the paper's Table 2
     sweep: Sweep | None = None
+    falsify: Falsify | None = None
     source: str | None = Field(default=None, exclude=True)  # file it came from
 
     @model_validator(mode="after")

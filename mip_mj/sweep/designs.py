@@ -15,9 +15,10 @@ from scipy.stats import qmc
 
 from mip_mj.episode import episode_params
 from mip_mj.params import MipParams
-from mip_mj.scenario import Randomize, Scenario, Sweep
+from mip_mj.scenario import Randomize, Scenario, Sweep, with_values
 
-#: Per episode: the factors (×nominal) of the varied parameters, or None (``uniform``).
+#: Per episode: the factors (×nominal) of the varied parameters, or None (``uniform``); a worst-case
+#: search's candidates also carry scenario values by their dotted ``--set`` keys (``initial.phi``).
 Factors = dict[str, float] | None
 
 
@@ -49,5 +50,9 @@ def episode_scenario(sc: Scenario, sweep: Sweep, seed: int, factors: Factors) ->
     scenario's own parameters. The controller is always designed on the scenario's nominal."""
     rnd = Randomize(fraction=sweep.fraction, names=sweep.names) if factors is None else None
     ep = sc.model_copy(update={"robot": sc.robot.model_copy(update={"randomize": rnd}), "seed": seed})
-    params = episode_params(ep, seed) if factors is None else ep.base_params().scaled(factors)
+    values = {k: v for k, v in (factors or {}).items() if "." in k}
+    if values:
+        ep = with_values(ep, values)
+    scale = {k: v for k, v in factors.items() if "." not in k} if factors is not None else None
+    params = episode_params(ep, seed) if scale is None else ep.base_params().scaled(scale)
     return ep, params
