@@ -97,10 +97,17 @@ class Oscillation:
 NONE = Oscillation(0.0, None, 0.0, 0.0, -1, math.nan)
 
 
-def tail_start(t0: float, t_end: float) -> float:
-    """Where the tail begins (s): the last half of [t0, t_end], within [MIN_TAIL_S, MAX_TAIL_S]."""
+def tail_start(t0: float, t_end: float, quiet_from: float = 0.0) -> float:
+    """Where the tail begins (s): the last half of [t0, t_end], within [MIN_TAIL_S, MAX_TAIL_S],
+    and not before ``quiet_from`` (the last change of what drives the robot: a disturbance's
+    edge, a reference step)."""
     length = min(max(TAIL_FRACTION * (t_end - t0), MIN_TAIL_S), MAX_TAIL_S)
-    return max(t_end - length, min(t0, t_end))
+    return max(t_end - length, min(t0, t_end), min(quiet_from, t_end))
+
+
+def judged(t_from: float, t_end: float) -> bool:
+    """Whether a tail from ``t_from`` to ``t_end`` (s) is long enough to judge: MIN_TAIL_S."""
+    return t_end - t_from >= MIN_TAIL_S - 1e-9
 
 
 def detrended(y: np.ndarray) -> np.ndarray:
@@ -169,9 +176,10 @@ def sustained(y: np.ndarray, noise_rms: float) -> float:
     return math.sqrt(2.0 * excess) if excess > 0 else 0.0
 
 
-def detect(t: np.ndarray, u: np.ndarray, t0: float, noise_rms: np.ndarray | None = None) -> Oscillation:
+def detect(t: np.ndarray, u: np.ndarray, t0: float, noise_rms: np.ndarray | None = None,
+           quiet_from: float = 0.0) -> Oscillation:
     """The episode's limit cycle on the applied torques ``u`` (N·m, columns T1, T2), sampled at
-    ``t`` (s, uniform), over the tail of the response window from ``t0``.
+    ``t`` (s, uniform), over the tail of the response window from ``t0`` (not before ``quiet_from``).
 
     On each persistent channel (q ≥ MIN_PERSISTENCE) the amplitude is the larger of the coherent
     periodic part's (:func:`channel`) and, where ``noise_rms`` (N·m per channel: what the
@@ -183,7 +191,7 @@ def detect(t: np.ndarray, u: np.ndarray, t0: float, noise_rms: np.ndarray | None
     (with the most coherent channel's measurements)."""
     if len(t) < 2:
         return NONE
-    t_from = tail_start(t0, float(t[-1]))
+    t_from = tail_start(t0, float(t[-1]), quiet_from)
     i0 = min(int(np.searchsorted(t, t_from)), len(t) - 1)
     dt = float(t[1] - t[0])
     best = found = Oscillation(0.0, None, 0.0, 0.0, -1, float(t[i0]))

@@ -17,7 +17,9 @@ stability          the robot's own sampled small-signal loop is asymptotically  
                    stable (:mod:`mip_mj.stability`), excited or not
 =================  ===========================================================  ==========
 
-The tail is the last half of the response window (:func:`mip_mj.oscillation.tail_start`).
+The tail is the last half of the response window, and after the last change of what drives
+the robot (:func:`quiet_from`: a pulse's end, a reference step); a tail shorter than 1 s
+(:data:`mip_mj.oscillation.MIN_TAIL_S`) is not judged for oscillation.
 
 **Robustness values.** Each requirement "v ≤ L" is the signal temporal logic formula
 G (v ≤ L) over its window, whose robustness is L − max v (Donzé & Maler 2010; what ``rtamt``
@@ -42,7 +44,7 @@ import numpy as np
 
 from mip_mj.controllers import SmallSignal
 from mip_mj.metrics import response_metrics
-from mip_mj.oscillation import detect, tail_start
+from mip_mj.oscillation import detect, judged, tail_start
 from mip_mj.scenario import Scenario
 from mip_mj.stability import Modes, noise_torque_rms, robot_modes
 from mip_mj.trajectory import STATE_NAMES, Trajectory
@@ -137,6 +139,22 @@ def event_time(scenario: Scenario) -> float:
     return 0.0
 
 
+def quiet_from(scenario: Scenario) -> float:
+    """The last time (s) what drives the robot changes: a disturbance's last edge (a step's or a
+    noise's start, a pulse's end, an impulse), a reference step. The tail starts no earlier."""
+    edges = [scenario.reference.x.start if scenario.reference.x.value else 0.0,
+             scenario.reference.psi.start if scenario.reference.psi.value else 0.0]
+    for d in scenario.disturbances:
+        edges.append(d.start + (d.duration or 0.0) if d.shape in ("pulse", "noise") else d.start)
+    return max(edges)
+
+
+def noise_driven(scenario: Scenario, t_from: float) -> bool:
+    """Whether a noise disturbance acts after ``t_from`` (its torque activity has no floor here)."""
+    T = scenario.sim.duration
+    return any(d.shape == "noise" and d.start + (d.duration or T) > t_from for d in scenario.disturbances)
+
+
 def heading_error(scenario: Scenario, t: np.ndarray, psi: np.ndarray, t_from: float) -> float:
     """max |ψ − ψ_ref| (rad, wrapped to [0, π]) over ``t ≥ t_from``."""
     ref = scenario.reference.psi
@@ -209,17 +227,21 @@ def _response(scenario: Scenario, traj: Trajectory, out: Outcome, t0: float, noi
             req[key] = bound(key, v, s.max_settling_time, "s", f"{key} time {shown} > {s.max_settling_time} s")
     n = traj.n
     t = traj.t[:n]
+    t_end, quiet = float(t[-1]), quiet_from(scenario)
+    t_from = tail_start(t0, t_end, quiet)
+    if noise_driven(scenario, t_from):
+        noise = None
     m["noise_torque_rms"] = None if noise is None else float(np.max(noise))
-    osc = detect(t, traj.u[:n], t0, noise)
-    m.update(oscillation_amplitude=osc.amplitude, oscillation_period=osc.period,
-             oscillation_coherence=osc.coherence, oscillation_regularity=osc.regularity,
-             oscillation_persistence=osc.persistence)
-    if s.max_oscillation is not None:
+    osc = detect(t, traj.u[:n], t0, noise, quiet) if judged(t_from, t_end) else None
+    if osc is not None:
+        m.update(oscillation_amplitude=osc.amplitude, oscillation_period=osc.period,
+                 oscillation_coherence=osc.coherence, oscillation_regularity=osc.regularity,
+                 oscillation_persistence=osc.persistence)
+    if s.max_oscillation is not None and osc is not None:
         period = "" if osc.period is None else f", period {1e3 * osc.period:.3g} ms"
         req["oscillation"] = bound("oscillation", osc.amplitude, s.max_oscillation, "N·m",
                                    f"limit cycle: torque T{osc.channel + 1} oscillates at {osc.amplitude:.3g} N·m"
                                    f"{period} from t = {osc.t_from:.2f} s to the end (> {s.max_oscillation:g} N·m)")
-    t_from = tail_start(t0, float(t[-1]))
     m["heading_error"] = err = heading_error(scenario, t, traj.state[:n, STATE_NAMES.index("psi")], t_from)
     if s.max_heading_error is not None:
         req["heading"] = bound("heading", err, s.max_heading_error, "rad",

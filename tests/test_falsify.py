@@ -12,8 +12,10 @@ from mip_mj.falsify import command
 from mip_mj.params import TABLE1
 from mip_mj.scenario import load
 
-#: 5 s episodes (0.5 s after the pulse starts); the position is still away when they end.
-SHORT = ["--set", "sim.duration=5.0", "--set", "success.max_final_position_error=null"]
+#: 5 s episodes (the pulse from 3.0-4.0 s for 0.5-1 s); the position is still away when they end.
+SHORT = ["--set", "sim.duration=5.0", "--set", "success.max_final_position_error=null",
+         "--set", "sweep.max_p95_settling_time=null",
+         "--set", "falsify.ranges={disturbances.0.start: [3.0, 4.0], disturbances.0.duration: [0.5, 1.0]}"]
 
 
 @pytest.fixture(scope="module")
@@ -27,15 +29,18 @@ def test_falsify_writes_its_files_and_exit_code(searched):
     rc, out = searched
     rows = csv_rows(out / "evaluations.csv")
     record = json.loads((out / "search.json").read_text())
-    # 16 robots a generation (2 × 8 parameters): the initial one, then 4 of the next
+    # 5 analysis points (a quarter of the budget), then a Latin hypercube of 20 (2 × 10 dimensions): 15 of it
     assert [int(r["index"]) for r in rows] == list(range(20)) and record["evaluated"] == 20
     assert record["generations"] == 2 and record["stopped"] == "budget"
-    assert record["optimizer"] == "scipy.optimize.differential_evolution"
     failed = [r for r in rows if r["success"] == "False"]
     assert rc == (1 if failed else 0) and record["found_failure"] == bool(failed)
     nominal = load(SCENARIO).base_params()
     for r in rows:  # inside the box
         assert all(abs(float(r[k]) / getattr(nominal, k) - 1) <= 0.25 + 1e-12 for k in TABLE1)
+    # the analysis' least stable corners come first, in the order of their stability robustness
+    first = [float(r["robustness_stability"]) for r in rows[:5]]
+    assert first == sorted(first) and first[0] <= min(float(r["robustness_stability"]) for r in rows)
+    assert set(record["closest_by_objective"]) >= {"tilt", "oscillation", "stability", "sweep_tilt", "margin"}
     assert record["worst"]["margin"] == min(float(r["margin"]) for r in rows)
     assert (out / "convergence.png").stat().st_size > 0
 
@@ -50,6 +55,10 @@ def test_worst_yaml_reproduces_the_worst_episode(searched, tmp_path, capsys):
     assert rec["margin"] == float(row["margin"]) and rec["margin"] == record["worst"]["margin"]
     assert all(rec["params"][k] == float(row[k]) for k in TABLE1)
     assert rec["metrics"]["chattering"] == float(row["chattering"])
+    values = record["worst"]["factors"]  # the searched scenario values are in worst.yaml too
+    sc = load(str(out / "worst.yaml"))
+    assert sc.disturbances[0].start == values["disturbances.0.start"]
+    assert sc.disturbances[0].duration == values["disturbances.0.duration"]
 
 
 def test_workers_do_not_change_the_search(searched, tmp_path):
@@ -72,7 +81,11 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
     assert "no box to search" in capsys.readouterr().err
     assert falsify.main([SCENARIO, "--budget", "0", "--out", str(tmp_path / "b")]) == 2
     assert falsify.main([SCENARIO, "--set", "sweep.fraction=0", "--out", str(tmp_path / "c")]) == 2
-    assert not any((tmp_path / d).exists() for d in "abc")
+    assert falsify.main([SCENARIO, "--set", "falsify.ranges={initial.phy: [0, 1]}", "--out", str(tmp_path / "d")]) == 2
+    assert "falsify.ranges.initial.phy" in capsys.readouterr().err
+    assert falsify.main([SCENARIO, "--set", "falsify.ranges={initial.phi: [0.1, -0.1]}", "--out",
+                         str(tmp_path / "e")]) == 2
+    assert not any((tmp_path / d).exists() for d in "abcde")
 
 
 def test_ctrl_c_keeps_what_was_evaluated(tmp_path, monkeypatch):
@@ -87,6 +100,30 @@ def test_ctrl_c_keeps_what_was_evaluated(tmp_path, monkeypatch):
     monkeypatch.setattr(command, "run_local", interrupted_after_two)
     out = tmp_path / "i"
     assert falsify.main([SCENARIO, "--budget", "10", "--workers", "1", "--out", str(out), *SHORT]) == 130
-    assert len(csv_rows(out / "evaluations.csv")) == 2
+    # budget 10: the analysis' 2 points (10 // 4) finish, the Latin hypercube is stopped after 2
+    assert len(csv_rows(out / "evaluations.csv")) == 4
     assert json.loads((out / "search.json").read_text())["stopped"] == "interrupted"
     assert (out / "worst.yaml").exists()
+
+
+def _small_region(tmp_path, name, *extra):
+    """H₂-SMC just under its Schur boundary layer: the analysis calls 4 of the 256 corners unstable."""
+    out = tmp_path / name
+    rc = falsify.main([SCENARIO, "--budget", "16", "--workers", "2", "--out", str(out), "--stop-at-failure",
+                       "--set", "controller.params.boundary_layer=0.0099", "--set", "falsify=null", *extra])
+    return rc, json.loads((out / "search.json").read_text())
+
+
+def test_a_small_failure_region_is_found_from_the_analysis_and_the_search_stops_there(tmp_path):
+    rc, record = _small_region(tmp_path, "guided")
+    assert rc == 1 and record["found_failure"] and record["stopped"] == "failure"
+    assert record["first_failure_phase"] == "analysis" and record["episodes_to_first_failure"] <= 4
+    assert record["closest_by_objective"]["stability"]["value"] < 0  # its own loop is unstable
+
+
+def test_the_sweep_thresholds_are_failures_for_the_search_as_for_the_sweep(tmp_path):
+    # every robot tilts ~5.1-5.4 deg under the pulse: a 4 deg p95 bound fails the sweep, and the search
+    rc, record = _small_region(tmp_path, "bound", "--set", "controller.params.boundary_layer=0.021",
+                               "--set", "sweep.max_p95_abs_phi_deg=4.0", "--no-analysis")
+    assert rc == 1 and record["closest_by_objective"]["sweep_tilt"]["value"] < 0
+    assert record["worst"]["success"]  # every requirement of the episode holds: the threshold alone fails it

@@ -91,13 +91,13 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") 
         raise ScenarioError("--budget and --workers must be >= 1 and --seed >= 0")
     timeout = options.episode_timeout(args, sc)
     ctrl = preflight.check(sc, limits)  # every episode runs this scenario's model and controller design
-    preflight.announce(sc, ctrl)
     if args.executor == "ray":
         list(run_ray(sc, [], args.ray_address))  # raises ScenarioError when Ray is missing; starts it
     out = Path(args.out or Path("falsify") / f"{sc.name}_{seed}")
     if (out / "evaluations.csv").exists() or (out / "worst.yaml").exists():
         raise ScenarioError(f"{out} already holds a search; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
+    preflight.announce(sc, ctrl)  # the input is good: what the analysis expects of it
 
     def run_tasks(tasks):
         if args.executor == "ray":

@@ -106,10 +106,10 @@ def plan(args: argparse.Namespace) -> Plan:
     sc, sweep, master, n = settings(args)
     timeout = options.episode_timeout(args, sc)
     ctrl = preflight.check(sc, limits)  # every episode runs this scenario's model and controller design
-    preflight.announce(sc, ctrl, quiet=args.json)
     out = Path(args.out or Path("sweeps") / f"{sc.name}_{master}")
     config = {"scenario": sc.model_dump(mode="json"), "master_seed": master, "episodes": n}
     done, held = prepare_out(out, config, args.resume)
+    preflight.announce(sc, ctrl, quiet=args.json)  # the input is good: what the analysis expects of it
     return Plan(sc, sweep, master, n, out, done, held, timeout)
 
 
