@@ -55,7 +55,6 @@ def falsifier(sc, seed: int, budget: int, workers: int, analysis: bool) -> int |
 
 
 def monte_carlo(sc, seed: int, budget: int, workers: int) -> int | None:
-    sw = sc.sweep or Sweep()
     seeds = episode_seeds(seed, budget)
     return first_failure(sc, [(i, s, None) for i, s in enumerate(seeds)], workers)
 

@@ -4,9 +4,10 @@ is still converging.
 
 A limit cycle is judged on the **tail**: the last half of the response window (from the
 event to the end), at least :data:`MIN_TAIL_S` and at most :data:`MAX_TAIL_S` long. Each
-torque channel is detrended (a least-squares cubic removed: the response still converging) and its autocovariance (ACF) is
-read past its first lags (from :data:`FIRST_LAG` of the tail's length: noise shaped by the
-loop has died out there, a periodic part's ACF is periodic at every lag):
+torque channel is detrended (a least-squares cubic removed: the response still converging)
+and its autocovariance (ACF) is read past its first lags (from :data:`FIRST_LAG` of the tail's
+length: noise shaped by the loop has died out there, a periodic part's ACF is periodic at
+every lag):
 
 - **coherence** κ: the mean magnitude of the ACF's extrema between its zero crossings over
   c₀/√N, the spread that white noise of the tail's variance c₀ leaves in every lag of an

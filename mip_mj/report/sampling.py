@@ -14,15 +14,14 @@ import numpy as np
 
 from mip_mj.episode import make_controller, simulate
 from mip_mj.metrics import total_variation_rate
+from mip_mj.oscillation import detect
+from mip_mj.outcome import event_time, quiet_from
 from mip_mj.report.markdown import Section, md_table
 from mip_mj.report.runs import controller_overrides
 from mip_mj.sampled import Analysis, analyse_law, box
 from mip_mj.scenario import Scenario, load
 from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
 
-#: N·m/s after the event: above this an episode that stays up is a limit cycle. Quiet corners
-#: give 0.2–0.6, the sampled-data limit cycles of δ = 1e-3 give 260–610 (measured, 256 corners).
-LIMIT_CYCLE_TV = 10.0
 #: (key, label, scenario overrides of robustness.yaml)
 DESIGNS = (
     ("paper", "paper's K, δ = 1e-3, 1 kHz", ["controller.params.boundary_layer=0.001"]),
@@ -58,7 +57,10 @@ def run_corner(sc: Scenario, index: int) -> CornerRun:
     after = tr.t >= sc.disturbances[0].start
     tv = total_variation_rate(tr.t[after], tr.u[after])
     exc = float(np.abs(tr.state[after, 0] - tr.reference[after, 0]).max()) if after.any() else float("nan")
-    observed: Observed = "fall" if tr.status != "ok" else ("limit cycle" if tv > LIMIT_CYCLE_TV else "holds")
+    # observed in the torque signal alone (never the analysis): mip_mj.oscillation on the tail
+    osc = detect(tr.t, tr.u, event_time(ep), np.zeros(2), quiet_from(ep))
+    cycle = osc.amplitude > (ep.success.max_oscillation or 0.0)
+    observed: Observed = "fall" if tr.status != "ok" else ("limit cycle" if cycle else "holds")
     return CornerRun(index, observed, tv, exc)
 
 
@@ -110,8 +112,9 @@ def sampling_section(quick: bool, workers: int = 2) -> Section:
              "corners of ±25 % on every Table 1 parameter" + (" (quick: 7 s runs)" if quick else "") +
              ", each exactly as `python -m mip_mj.sweep robustness --set sweep.method=corners -n 256` runs it. "
              "*Predicted*: the ZOH-sampled small-signal loop's spectral radius ρ ≥ 1 (`python -m mip_mj.analyze`). "
-             f"*Observed* on MuJoCo: fall; limit cycle = stays up with chattering after the pulse's start above "
-             f"{LIMIT_CYCLE_TV:g} N·m/s; holds. Agreement: predicted failing ⇔ fall or limit cycle. Excursion: "
+             "*Observed* on MuJoCo, in the torque signal alone: fall; limit cycle = stays up with a torque "
+             "oscillation on the tail above `success.max_oscillation` (`mip_mj.oscillation`); holds. "
+             "Agreement: predicted failing ⇔ fall or limit cycle. Excursion: "
              "max |x − x_ref| from the pulse's start, over the corners that hold.", "",
              md_table(["design", "predicted ρ ≥ 1", "falls", "limit cycles", "holds", "agree",
                        "excursion median / max [m]"], rows), "",

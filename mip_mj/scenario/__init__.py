@@ -32,7 +32,8 @@ from mip_mj.scenario.schema import (
 )
 
 __all__ = [
-    "PARAM_NAMES", "Actuator", "ControllerSpec", "Design", "Disturbance", "Falsify", "Initial", "ListShipped", "Logging",
-    "Randomize", "Reference", "Robot", "Scenario", "ScenarioError", "SensorNoise", "Sim", "Step", "Success", "Sweep",
+    "PARAM_NAMES", "Actuator", "ControllerSpec", "Design", "Disturbance", "Falsify", "Initial", "ListShipped",
+    "Logging", "Randomize", "Reference", "Robot", "Scenario", "ScenarioError", "SensorNoise", "Sim", "Step", "Success",
+    "Sweep",
     "apply_override", "describe_shipped", "load", "locate", "parse_value", "validate", "with_values",
 ]
