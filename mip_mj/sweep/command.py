@@ -223,6 +223,8 @@ def summary_text(s: dict[str, Any], out: Path) -> str:
               f"  settling time p50 / p95     {f(s['p50_settling_time'])} / {f(s['p95_settling_time'])} s",
               f"  chattering p95              {f(s['p95_chattering'])} N·m/s; falls {s['falls']}, "
               f"limit cycles (stayed up) {s['limit_cycles']}",
+              "  requirements failed         " + (", ".join(f"{k} {v}" for k, v in s["failed_requirements"].items())
+                                                  or "none"),
               f"  smallest margin             {f(s['min_margin'])}",
               f"  cost                        {f(s['mean_episode_wall_s'])} s per episode for "
               f"{s['simulated_s_per_episode']:.1f} s simulated; {s['wall_s']:.1f} s wall with "

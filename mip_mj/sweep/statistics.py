@@ -4,8 +4,9 @@ degrees, times in seconds, chattering in N·m/s; an episode that never settles h
 time of None, counted as +inf.
 
 Thresholds (``Sweep``): ``min_success_rate`` (per-episode success, which includes the
-chattering / limit-cycle criterion ``success.max_chattering``), ``max_p95_abs_phi_deg``,
-``max_p95_settling_time``, ``max_p95_chattering`` and ``min_margin`` (the smallest margin)."""
+limit-cycle requirement ``success.max_oscillation``), ``max_p95_abs_phi_deg``,
+``max_p95_settling_time``, ``max_p95_chattering`` and ``min_margin`` (the smallest margin). The
+summary also counts the episodes that fail each requirement (``failed_requirements``)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from mip_mj.outcome import REQUIREMENTS
 from mip_mj.params import TABLE1
 from mip_mj.scenario import Sweep
 
@@ -73,9 +75,23 @@ def summarize(rows: list[dict[str, Any]], sweep: Sweep, n: int) -> dict[str, Any
         "limit_cycles": sum(1 for r in rows if r["status"] == "ok" and "limit cycle" in (r.get("reason") or "")),
         "falls": sum(1 for r in rows if r["status"] in ("fallen", "diverged")),
         "min_margin": min_margin,
+        # per requirement (mip_mj.outcome): the episodes whose robustness value is negative
+        "failed_requirements": failed_requirements(rows),
         "worst": [{k: r.get(k) for k in WORST_KEYS} for r in worst(rows, sweep.keep_worst)],
         "mean_episode_wall_s": float(np.mean(wall)) if wall else None,
     }
+
+
+def failed_requirements(rows: list[dict[str, Any]]) -> dict[str, int]:
+    """How many episodes fail each requirement (its ``robustness_<name>`` < 0; a fall fails
+    ``fall`` only, as its verdict reports it)."""
+    counts = dict.fromkeys(REQUIREMENTS, 0)
+    for r in rows:
+        for name in REQUIREMENTS:
+            v = r.get(f"robustness_{name}")
+            if v not in (None, "") and float(v) < 0 and (r["status"] == "ok" or name in ("fall", "completed")):
+                counts[name] += 1
+    return {k: v for k, v in counts.items() if v}
 
 
 def margin(row: dict[str, Any]) -> float:
