@@ -42,6 +42,7 @@ ACF needs no scale, and its lag-0 term gives the noise floor from the signal its
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -111,12 +112,21 @@ def judged(t_from: float, t_end: float) -> bool:
     return t_end - t_from >= MIN_TAIL_S - 1e-9
 
 
+@functools.lru_cache(maxsize=8)
+def _trend_basis(n: int) -> np.ndarray:
+    """An orthonormal basis (n × (TREND_DEGREE + 1)) of the polynomials of degree TREND_DEGREE
+    sampled at n points (a tail's length: one per scenario, so cached)."""
+    x = np.linspace(-1.0, 1.0, n)
+    q, _ = np.linalg.qr(np.vander(x, TREND_DEGREE + 1))
+    return q
+
+
 def detrended(y: np.ndarray) -> np.ndarray:
     """``y`` less its least-squares polynomial of degree TREND_DEGREE over the tail: the
     response still converging (smooth over seconds) is removed, an oscillation of four or more
     periods in the tail is not."""
-    x = np.linspace(-1.0, 1.0, len(y))
-    return y - np.polynomial.polynomial.polyval(x, np.polynomial.polynomial.polyfit(x, y, TREND_DEGREE))
+    q = _trend_basis(len(y))
+    return y - q @ (q.T @ y)
 
 
 def autocovariance(y: np.ndarray) -> np.ndarray:
@@ -141,7 +151,12 @@ def channel(y: np.ndarray, dt: float, t_from: float = math.nan, index: int = 0) 
     n = len(y)
     if n < 4 * MIN_CROSSINGS or not np.isfinite(y).all():
         return Oscillation(0.0, None, 0.0, 0.0, index, t_from)
-    e = detrended(y)
+    return _coherent(detrended(y), dt, t_from, index)
+
+
+def _coherent(e: np.ndarray, dt: float, t_from: float, index: int) -> Oscillation:
+    """:func:`channel` on the detrended signal ``e``."""
+    n = len(e)
     half = n // 2
     first, last = float(np.sqrt(np.mean(e[:half] ** 2))), float(np.sqrt(np.mean(e[half:] ** 2)))
     if max(first, last) < QUIET_RMS:
@@ -169,10 +184,9 @@ def channel(y: np.ndarray, dt: float, t_from: float = math.nan, index: int = 0) 
     return Oscillation(amplitude, mean_period * dt, r, q, index, t_from, coherence)
 
 
-def sustained(y: np.ndarray, noise_rms: float) -> float:
-    """The sinusoid-equivalent amplitude (N·m) of the detrended ``y`` beyond what noise of RMS
-    ``noise_rms`` explains, with NOISE_SLACK for the linear prediction: √2·√(RMS² − (slack·σ)²)."""
-    e = detrended(y)
+def sustained(e: np.ndarray, noise_rms: float) -> float:
+    """The sinusoid-equivalent amplitude (N·m) of the detrended signal ``e`` beyond what noise of
+    RMS ``noise_rms`` explains, with NOISE_SLACK for the linear prediction: √2·√(RMS² − (slack·σ)²)."""
     excess = float(np.mean(e ** 2)) - (NOISE_SLACK * noise_rms) ** 2
     return math.sqrt(2.0 * excess) if excess > 0 else 0.0
 
@@ -198,14 +212,17 @@ def detect(t: np.ndarray, u: np.ndarray, t0: float, noise_rms: np.ndarray | None
     best = found = Oscillation(0.0, None, 0.0, 0.0, -1, float(t[i0]))
     for j in range(u.shape[1]):
         y = np.ascontiguousarray(u[i0:, j])
-        osc = channel(y, dt, float(t[i0]), j)
+        if len(y) < 4 * MIN_CROSSINGS or not np.isfinite(y).all():
+            continue
+        e = detrended(y)
+        osc = _coherent(e, dt, float(t[i0]), j)
         if osc.coherence > best.coherence:
             best = dataclasses.replace(osc, amplitude=0.0)
-        if osc.persistence < MIN_PERSISTENCE or not np.isfinite(y).all():
+        if osc.persistence < MIN_PERSISTENCE:
             continue
         amplitude = osc.amplitude
-        if noise_rms is not None and len(y) > 2:
-            amplitude = max(amplitude, sustained(y, float(noise_rms[j])))
+        if noise_rms is not None:
+            amplitude = max(amplitude, sustained(e, float(noise_rms[j])))
         if amplitude > found.amplitude:
             found = dataclasses.replace(osc, amplitude=amplitude)
     return found if found.amplitude > 0 else best
