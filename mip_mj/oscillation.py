@@ -10,26 +10,30 @@ length: noise shaped by the loop has died out there, a periodic part's ACF is pe
 every lag):
 
 - **coherence** κ: the mean magnitude of the ACF's extrema between its zero crossings over
-  c₀/√N, the spread that white noise of the tail's variance c₀ leaves in every lag of an
-  N-sample ACF. Noise alone gives κ ≈ 1.4 whatever its level; a periodic part of power P
-  adds P·√N/c₀. A periodic part counts from κ ≥ :data:`MIN_COHERENCE` on: what the
+  the spread an N-sample ACF estimate has where the true ACF is zero (Bartlett's formula
+  from the ACF's first lags: c₀/√N for white noise of variance c₀, more for coloured noise).
+  Noise alone gives κ ≈ 1.2 whatever its level and colour; a periodic part adds its power
+  over that spread. A periodic part counts from κ ≥ :data:`MIN_COHERENCE` on: what the
   scenario's own sensor noise explains is not an oscillation.
 - **amplitude** A (N·m): of the periodic part only. A sinusoid of amplitude A has ACF
-  (A²/2) cos(ωτ), so A = √(2 P), with P the extrema's mean less the noise's share
-  (:data:`NOISE_COHERENCE` · c₀/√N). For a torque flipping sign every step between ±a,
+  (A²/2) cos(ωτ), so A = √(2 P), with P the extrema's mean less the share white noise of
+  the tail's variance would add (:data:`NOISE_COHERENCE` · c₀/√N). For a torque flipping sign every step between ±a,
   A = √2·a (the sinusoid of the same power).
 - **persistence** q: RMS of the tail's last half over its first half. A decaying burst or a
   converging response has q ≪ 1 (e^{−τ/2} over half the tail τ); a sustained or growing
   oscillation q ≳ 1 (noise ≈ 1).
 - **regularity** r (Thornhill, Huang & Zhang, J. Process Control 13, 2003): every two
   successive ACF crossing intervals give one period estimate T_i; r = mean(T)/(3·std(T)),
-  r > 1 being Thornhill's "regular oscillation". Reported, not a gate: the sampled-data limit
-  cycles of a sliding-mode law are often bursts of sign-flipping torque that regrow after
-  each quiet spell (coherent, persistent, r ≈ 0.1), and a loop's own noise response can score
-  r ≈ 1 (measured: 0.97–1.06 on holding robots with sensor noise).
+  r > 1 being Thornhill's "regular oscillation". Reported, not a gate: a loop's own noise
+  response can score r ≈ 1 (measured: 0.97–1.06 on holding robots with sensor noise).
+- **sustained activity**: where the noise floor is known (none in the scenario, or the RMS the
+  sensor noise drives through the linear loop, :func:`mip_mj.stability.noise_torque_rms`), the
+  tail's RMS beyond :data:`NOISE_SLACK` × that floor. The sampled-data limit cycles of a
+  sliding-mode law are often chaotic bursts of sign-flipping torque that regrow after each
+  quiet spell: persistent but neither coherent at long lags nor regular (r ≈ 0.1–0.2).
 
-The episode's oscillation (:func:`detect`) is the coherent and persistent (q ≥
-:data:`MIN_PERSISTENCE`) channel of largest A; A = 0 when there is none. At least
+The episode's oscillation (:func:`detect`) is the persistent (q ≥ :data:`MIN_PERSISTENCE`)
+channel of largest A, coherent or sustained; A = 0 when there is none. At least
 :data:`MIN_CROSSINGS` ACF crossings (four periods) must lie between FIRST_LAG and half the
 tail, so periods up to ~(1/2 − FIRST_LAG)/4 of the tail (0.7 s of a 7.5 s window) are seen.
 
@@ -61,13 +65,17 @@ MIN_CROSSINGS = 8
 FIRST_LAG = 0.125
 #: Last half's RMS over the first half's: below this the tail is decaying, not a limit cycle.
 MIN_PERSISTENCE = 0.5
-#: κ: the mean magnitude of the ACF's extrema past FIRST_LAG over c₀/√N, the spread that white
-#: noise of the tail's variance c₀ leaves in each lag of an N-sample ACF. Measured on the tails of
-#: holding robots with sensor noise (four levels, 0.002–0.05 rad/s on φ̇, with noise on φ, x, ẋ,
-#: ψ̇): 1.33–1.41; limit cycles with that noise 3.0–3.2, without 56–61 (≈ √N). A periodic part is
-#: counted from MIN_COHERENCE on; its power is what exceeds NOISE_COHERENCE.
+#: κ: the mean magnitude of the ACF's extrema past FIRST_LAG over Bartlett's spread of an N-sample
+#: ACF estimate where the true ACF is zero, √((c₀² + 2 Σ_{0<m<BARTLETT_LAGS} c_m²)/N): c₀/√N for
+#: white noise, larger for noise a lightly damped fast mode colours. Measured on tails of holding
+#: robots (sensor noise at four levels, 0.002–0.05 rad/s on φ̇ with noise on φ, x, ẋ, ψ̇; and the
+#: paper's δ on stable corners, whose fast modes at |z| 0.67–0.88 colour the noise): 1.17–1.23;
+#: noise-free limit cycles 10–11. A periodic part counts from MIN_COHERENCE on; its power is
+#: what exceeds NOISE_COHERENCE × the white-noise spread c₀/√N.
 MIN_COHERENCE = 2.0
-NOISE_COHERENCE = 1.4
+NOISE_COHERENCE = 1.2
+#: Lags of the ACF whose squares make Bartlett's spread (the correlation a fast mode gives noise).
+BARTLETT_LAGS = 16
 #: Sustained activity counts beyond NOISE_SLACK × the RMS that the sensor noise drives through the
 #: linear loop (measured tails of holding robots at three noise levels: 0.96–1.01 × the prediction).
 NOISE_SLACK = 1.5
@@ -176,11 +184,14 @@ def _coherent(e: np.ndarray, dt: float, t_from: float, index: int) -> Oscillatio
     ends = np.floor(z[1:]).astype(int) + 1
     keep = ends > starts
     peaks = np.maximum.reduceat(np.abs(c), starts[keep])[: keep.sum()] if keep.any() else np.zeros(0)
-    floor = float(c[0]) / math.sqrt(n)  # the spread white noise of the tail's variance leaves in an ACF lag
+    # Bartlett: the spread an N-sample ACF has at a lag where the true ACF is 0, from its first lags
+    floor = math.sqrt((c[0] ** 2 + 2.0 * float(np.sum(c[1:BARTLETT_LAGS] ** 2))) / n)
     coherence = float(np.mean(peaks)) / floor if peaks.size and floor > 0 else 0.0
     if coherence < MIN_COHERENCE:  # no periodic part above what noise leaves in the ACF
         return Oscillation(0.0, mean_period * dt, r, q, index, t_from, coherence)
-    amplitude = math.sqrt(2.0 * (coherence - NOISE_COHERENCE) * floor)
+    # the periodic part's power: the extrema less what white noise of the tail's variance adds to them
+    # (Bartlett's spread would also count the periodic part's own short-lag correlation)
+    amplitude = math.sqrt(2.0 * max(float(np.mean(peaks)) - NOISE_COHERENCE * float(c[0]) / math.sqrt(n), 0.0))
     return Oscillation(amplitude, mean_period * dt, r, q, index, t_from, coherence)
 
 

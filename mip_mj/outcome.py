@@ -204,13 +204,19 @@ def evaluate(scenario: Scenario, traj: Trajectory, law: SmallSignal | None = Non
 
 def noise_floor(scenario: Scenario, traj: Trajectory, law: SmallSignal | None) -> np.ndarray | None:
     """The torque RMS (N·m per wheel) the scenario's sensor noise explains: zeros without noise,
-    the linear loop's prediction with it (None: no law, or an unstable loop)."""
+    else the linear loop's prediction on the robot, or, where the robot's loop is unstable (no
+    steady state), on the model the controller was designed on. None: no small-signal law."""
     std = np.array([scenario.sensor_noise.std.get(k, 0.0) for k in STATE_NAMES])
     if not std.any():
         return np.zeros(2)
     if law is None:
         return None
-    return noise_torque_rms(law, traj.params, scenario.sim.control_period, scenario.sim.control_delay, std)
+    sim = scenario.sim
+    for params in (traj.params, scenario.design_params()):
+        rms = noise_torque_rms(law, params, sim.control_period, sim.control_delay, std)
+        if rms is not None:
+            return rms
+    return None
 
 
 def _response(scenario: Scenario, traj: Trajectory, out: Outcome, t0: float, noise: np.ndarray | None) -> None:
