@@ -24,7 +24,7 @@ ROWS = (  # metric key, label, unit
     ("effort", "control effort", "N²m²s"),
     ("peak_torque", "peak torque", "N·m"),
     ("chattering", "torque activity (TV of u)", "N·m/s"),
-    ("oscillation_amplitude", "limit cycle amplitude (tail)", "N·m"),
+    ("oscillation_amplitude", "oscillation amplitude (tail)", "N·m"),
     ("heading_error", "heading error (tail)", "rad"),
     ("sampled_rho_fast", "fast-mode radius ρ_fast", "1"),
 )
