@@ -29,7 +29,8 @@ from scipy.signal import welch
 
 from mip_mj.episode import make_controller, simulate
 from mip_mj.oscillation import detrended, tail_start
-from mip_mj.outcome import evaluate, event_time, quiet_from
+from mip_mj.outcome import evaluate, event_time
+from mip_mj.requirements import quiet_from
 from mip_mj.scenario import load
 from mip_mj.stability import law_of
 

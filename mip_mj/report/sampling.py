@@ -15,9 +15,10 @@ import numpy as np
 from mip_mj.episode import make_controller, simulate
 from mip_mj.metrics import total_variation_rate
 from mip_mj.oscillation import detect
-from mip_mj.outcome import event_time, quiet_from
+from mip_mj.outcome import event_time
 from mip_mj.report.markdown import Section, md_table
 from mip_mj.report.runs import controller_overrides
+from mip_mj.requirements import quiet_from
 from mip_mj.sampled import Analysis, analyse_law, box
 from mip_mj.scenario import Scenario, load
 from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
