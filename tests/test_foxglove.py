@@ -76,6 +76,8 @@ def test_metadata_records_are_flat_strings_with_what_a_reader_needs(log_file):
     assert set(TABLE1) <= set(records["params"]) and records["params"]["M_b"] == "0.502"
     assert records["run"]["seed"] == "0" and records["controller"]["name"] == "h2smc"
     assert records["controller"]["params.epsilon"] == "0.75"
+    assert records["controller"]["params.boundary_layer"] == "0.021"  # a default, recorded too
+    assert records["controller"]["params.alpha"] == "0.0"
     assert records["result"]["status"] == "ok"
     assert records["scenario"]["sim.duration"] == "2.5" and records["scenario"]["disturbances.0.start"] == "1.0"
     log = mcap_log.read(path)

@@ -8,6 +8,7 @@ import pytest
 from conftest import csv_rows, registered
 
 from mip_mj import controllers, run, sweep
+from mip_mj.outcome import REQUIREMENTS
 from mip_mj.params import TABLE1
 from mip_mj.scenario import Sweep, load
 
@@ -29,6 +30,11 @@ def test_sweep_writes_its_files(serial):
     rows = csv_rows(out / "results.csv")
     assert [int(r["index"]) for r in rows] == [0, 1, 2, 3]
     assert set(TABLE1) | {"seed", "success", "reason", "phi_settling_time"} <= set(rows[0])
+    for r in rows:  # a robustness value per requirement, the margin their minimum; the controller's every parameter
+        values = [float(r[f"robustness_{k}"]) for k in REQUIREMENTS if r[f"robustness_{k}"] != ""]
+        assert {"tilt", "stability", "heading"} <= {k for k in REQUIREMENTS if r[f"robustness_{k}"] != ""}
+        assert float(r["margin"]) == min(values)
+        assert json.loads(r["controller_params"])["boundary_layer"] == 0.021
     summary = json.loads((out / "summary.json").read_text())
     assert summary["episodes"] == 4 and summary["complete"]
     assert (out / "histograms.png").stat().st_size > 0 and (out / "success_over_parameters.png").exists()

@@ -101,14 +101,17 @@ def metadata_records(meta: dict[str, Any]) -> dict[str, dict[str, str]]:
     """The metadata records of a log, each a flat string → string map.
 
     ``scenario`` also holds the whole resolved scenario as ``json`` (what the reader rebuilds
-    it from); ``controller`` gets the controller's name and given parameters out of it.
+    it from); ``controller`` gets the controller's name and its every parameter, defaults
+    included (``controller_params`` of ``meta``; the scenario's given ones without it).
     """
-    records = {name: flatten(rec) for name, rec in meta.items()}
+    effective = meta.get("controller_params")
+    records = {name: flatten(rec) for name, rec in meta.items() if name != "controller_params"}
     sc = meta.get("scenario")
     if isinstance(sc, dict):
         records["scenario"] = {"json": json.dumps(sc), **records["scenario"]}
         ctl = sc.get("controller", {})
-        records["controller"] = {"name": str(ctl.get("name", "")), **flatten(ctl.get("params", {}), "params")}
+        params = ctl.get("params", {}) if effective is None else effective
+        records["controller"] = {"name": str(ctl.get("name", "")), **flatten(params, "params")}
     return records
 
 
