@@ -18,8 +18,9 @@ stability          the robot's own sampled small-signal loop is asymptotically  
 =================  ===========================================================  ==========
 
 The tail is the last half of the response window, and after the last change of what drives
-the robot (:func:`mip_mj.requirements.quiet_from`: a pulse's end, a reference step); a tail shorter than 1 s
-(:data:`mip_mj.oscillation.MIN_TAIL_S`) is not judged for oscillation.
+the robot (:func:`mip_mj.requirements.quiet_from`: a pulse's end, a reference step); a tail
+shorter than 1 s (:data:`mip_mj.oscillation.MIN_TAIL_S`) is not judged for oscillation or
+heading.
 
 **Robustness values.** Each requirement "v ≤ L" is the signal temporal logic formula
 G (v ≤ L) over its window, whose robustness is L − max v (Donzé & Maler 2010; what ``rtamt``

@@ -20,7 +20,7 @@ from mip_mj.trajectory import STATE_NAMES, Trajectory
 @dataclass(frozen=True)
 class Requirement:
     """One requirement's measurement: ``value`` (in ``unit``; None: could not be measured) against
-    ``limit``, its signed ``robustness`` (see the module docstring), whether it ``holds``, and
+    ``limit``, its signed ``robustness`` (:mod:`mip_mj.outcome`), whether it ``holds``, and
     the one-line ``failure`` shown when it does not."""
 
     name: str
@@ -122,12 +122,13 @@ def response(scenario: Scenario, traj: Trajectory, t0: float, noise: np.ndarray 
     if noise_driven(scenario, t_from):
         noise = None
     m["noise_torque_rms"] = None if noise is None else float(np.max(noise))
-    osc = detect(t, traj.u[:n], t0, noise, quiet) if judged(t_from, t_end) else None
-    if osc is not None:
-        m.update(oscillation_amplitude=osc.amplitude, oscillation_period=osc.period,
-                 oscillation_coherence=osc.coherence, oscillation_regularity=osc.regularity,
-                 oscillation_persistence=osc.persistence)
-    if s.max_oscillation is not None and osc is not None:
+    if not judged(t_from, t_end):  # the run ends within a transient: no tail to judge
+        return
+    osc = detect(t, traj.u[:n], t0, noise, quiet)
+    m.update(oscillation_amplitude=osc.amplitude, oscillation_period=osc.period,
+             oscillation_coherence=osc.coherence, oscillation_regularity=osc.regularity,
+             oscillation_persistence=osc.persistence)
+    if s.max_oscillation is not None:
         period = "" if osc.period is None else f", period {1e3 * osc.period:.3g} ms"
         req["oscillation"] = bound("oscillation", osc.amplitude, s.max_oscillation, "N·m",
                                    f"limit cycle: torque T{osc.channel + 1} oscillates at {osc.amplitude:.3g} N·m"

@@ -101,7 +101,8 @@ def test_a_pulse_that_ends_late_leaves_its_transient_out_of_the_tail(capsys, tmp
     # 2.5 s: the pulse ends at 2.0 s, half a second before the end: too short a tail to judge
     rc, rec = _run(capsys, tmp_path, "disturbance", "--set", "sim.duration=2.5", "--set", "disturbances.0.start=1.0",
                    "--set", "success.max_final_position_error=1")
-    assert rc == 0 and "oscillation" not in rec["requirements"] and rec["metrics"]["oscillation_amplitude"] is None
+    assert rc == 0 and not {"oscillation", "heading"} & set(rec["requirements"])
+    assert rec["metrics"]["oscillation_amplitude"] is None
     # the same pulse at 1.5-2.5 s in a 12 s run: judged from 6.75 s on, nothing left of it
     rc, rec = _run(capsys, tmp_path, "disturbance", "--set", "disturbances.0.start=1.5",
                    "--set", "disturbances.0.magnitude=2.0")
