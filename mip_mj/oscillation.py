@@ -67,10 +67,11 @@ FIRST_LAG = 0.125
 MIN_PERSISTENCE = 0.5
 #: κ: the mean magnitude of the ACF's extrema past FIRST_LAG over Bartlett's spread of an N-sample
 #: ACF estimate where the true ACF is zero, √((c₀² + 2 Σ_{0<m<BARTLETT_LAGS} c_m²)/N): c₀/√N for
-#: white noise, larger for noise a lightly damped fast mode colours. Measured on tails of holding
-#: robots (sensor noise at four levels, 0.002–0.05 rad/s on φ̇ with noise on φ, x, ẋ, ψ̇; and the
-#: paper's δ on stable corners, whose fast modes at |z| 0.67–0.88 colour the noise): 1.17–1.23;
-#: noise-free limit cycles 10–11. A periodic part counts from MIN_COHERENCE on; its power is
+#: white noise, larger for noise a lightly damped fast mode colours. Measured on the tails of
+#: holding robots with sensor noise (docs/verdict-cases.md: 64 uniform draws at each of three
+#: levels, 0.002–0.05 rad/s on φ̇ with noise on φ, x, ẋ, ψ̇; the 160 stable corners of the
+#: paper's δ, whose fast modes at |z| 0.67–0.88 colour the noise): at most 1.36; noise-free
+#: limit cycles 10–11. A periodic part counts from MIN_COHERENCE on; its power is
 #: what exceeds NOISE_COHERENCE × the white-noise spread c₀/√N.
 MIN_COHERENCE = 2.0
 NOISE_COHERENCE = 1.2
