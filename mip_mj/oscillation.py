@@ -12,7 +12,7 @@ every lag):
 - **coherence** κ: the mean magnitude of the ACF's extrema between its zero crossings over
   the spread an N-sample ACF estimate has where the true ACF is zero (Bartlett's formula
   from the ACF's first lags: c₀/√N for white noise of variance c₀, more for coloured noise).
-  Noise alone gives κ ≈ 1.2 whatever its level and colour; a periodic part adds its power
+  Noise alone gives κ ≈ 1.2–1.4 whatever its level and colour; a periodic part adds its power
   over that spread. A periodic part counts from κ ≥ :data:`MIN_COHERENCE` on: what the
   scenario's own sensor noise explains is not an oscillation.
 - **amplitude** A (N·m): of the periodic part only. A sinusoid of amplitude A has ACF
