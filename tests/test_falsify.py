@@ -29,9 +29,9 @@ def test_falsify_writes_its_files_and_exit_code(searched):
     rc, out = searched
     rows = csv_rows(out / "evaluations.csv")
     record = json.loads((out / "search.json").read_text())
-    # 5 analysis points (a quarter of the budget), then a Latin hypercube of 20 (2 × 10 dimensions): 15 of it
+    # 5 analysis points (a quarter of the budget), a Latin hypercube of 14 (10 dimensions + 4), 1 more
     assert [int(r["index"]) for r in rows] == list(range(20)) and record["evaluated"] == 20
-    assert record["generations"] == 2 and record["stopped"] == "budget"
+    assert record["generations"] == 3 and record["stopped"] == "budget"
     failed = [r for r in rows if r["success"] == "False"]
     assert rc == (1 if failed else 0) and record["found_failure"] == bool(failed)
     nominal = load(SCENARIO).base_params()

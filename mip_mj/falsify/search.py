@@ -19,9 +19,9 @@ sampled loop's stability robustness (:mod:`mip_mj.sampled`, cheap: no episode), 
 global interior search's least stable robot (:mod:`mip_mj.robust_margin`). (2) A Latin
 hypercube. (3) Generations of differential evolution (rand-to-best/1/bin) in which each
 generation works on one objective: its population is the archive's best points *under that
-objective* (every episode ever run serves every objective), the objectives taken in turn,
-the ones closest to failing first. The minimum over requirements (the margin) is one of
-them; searched alone it climbs whichever requirement is nearest everywhere (the tilt) and
+objective* (every episode ever run serves every objective): three generations in four work
+on the objective closest to failing, the fourth on the next of the others in turn. The minimum over requirements
+(the margin) is one of them; searched alone it climbs whichever requirement is nearest everywhere (the tilt) and
 never sees a small region where another fails (masking: Zhang, Hasuo & Arcaini, CAV 2019).
 
 Deterministic given its seed: candidates depend only on the rows, which are put back in
@@ -49,8 +49,11 @@ RunTasks = Callable[[list[Task]], Iterable[dict[str, Any]]]
 
 #: The optimizer searches [−EDGE, EDGE]^k and each coordinate is clipped to the box [−1, 1].
 EDGE = 1.5
-#: Episodes per generation: max(MIN_BATCH, 2 × the dimension).
+#: Episodes per generation: max(MIN_BATCH, the dimension + 4).
 MIN_BATCH = 8
+#: Of every FOCUS generations, FOCUS − 1 work on the objective closest to failing, one on the next
+#: of the others in turn.
+FOCUS = 4
 #: The analysis' worst points evaluated first (at most a quarter of the budget).
 ANALYSIS_SEEDS = 8
 #: Differential evolution's weight and crossover rate.
@@ -137,7 +140,7 @@ def search(sc: Scenario, space: Space, budget: int, seed: int, run_tasks: RunTas
     sees each row as it finishes. Never raises KeyboardInterrupt: it returns what was evaluated."""
     result = Search(space, budget, seed, sc)
     rng = np.random.default_rng(seed)
-    batch_size = max(MIN_BATCH, 2 * space.dim)
+    batch_size = max(MIN_BATCH, space.dim + 4)
     goals = objectives(sc)
 
     def evaluate(points: list[np.ndarray], phase: str) -> None:
@@ -182,12 +185,15 @@ def search(sc: Scenario, space: Space, budget: int, seed: int, run_tasks: RunTas
 
 
 def _next_goal(sc: Scenario, result: Search, goals: tuple[str, ...], turn: int) -> str:
-    """The objective of the next generation: those whose values vary over the archive (a flat
-    one gives the search nothing to follow), closest to failing first, taken in turn."""
-    values = {g: [objective(sc, r, g) for r in result.rows] for g in goals}
-    live = [g for g in goals if max(values[g]) - min(values[g]) > 1e-12] or ["margin"]
-    live.sort(key=lambda g: (min(values[g]), goals.index(g)))
-    return live[turn % len(live)]
+    """The objective of the next generation, among those whose values vary over the archive (a
+    flat one gives the search nothing to follow): FOCUS − 1 generations in FOCUS the one closest
+    to failing (the smallest value yet), the others in turn in between, so that none is starved."""
+    values = {g: min(objective(sc, r, g) for r in result.rows) for g in goals
+              if len({objective(sc, r, g) for r in result.rows}) > 1}
+    live = sorted(values, key=lambda g: (values[g], goals.index(g))) or ["margin"]
+    if turn % FOCUS or len(live) == 1:
+        return live[0]
+    return live[1 + (turn // FOCUS) % (len(live) - 1)]
 
 
 def _generation(sc: Scenario, result: Search, goal: str, size: int, rng: np.random.Generator) -> list[np.ndarray]:
