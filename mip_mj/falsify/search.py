@@ -37,8 +37,12 @@ from typing import Any
 import numpy as np
 from scipy.stats import qmc
 
+from mip_mj import sampled
 from mip_mj.falsify.objectives import Space, failed, objective, objectives, space_of
+from mip_mj.preflight import design
+from mip_mj.robust_margin import Scaled
 from mip_mj.scenario import Scenario
+from mip_mj.stability import law_of
 from mip_mj.sweep import Task
 from mip_mj.sweep.statistics import margin
 
@@ -110,11 +114,6 @@ def analysis_points(sc: Scenario, space: Space, k: int, seed: int) -> list[np.nd
     their loop's stability robustness, and the interior search's worst robot where it is worse
     than the k-th corner (the scenario ranges at their middle). None for a controller without a
     small-signal law."""
-    from mip_mj import sampled
-    from mip_mj.preflight import design
-    from mip_mj.robust_margin import Scaled
-    from mip_mj.stability import law_of
-
     law = law_of(design(sc))
     if law is None or k <= 0:
         return []
