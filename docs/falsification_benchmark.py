@@ -30,9 +30,10 @@ DESIGNS = {  # name → (overrides on scenarios/robustness.yaml, what it is)
     "shipped default": ([], "H₂-SMC, δ = 0.021 (sampling-aware)"),
     "δ = 0.0099": (["controller.params.boundary_layer=0.0099"], "H₂-SMC just under the Schur boundary layer"),
     "δ = 0.007": (["controller.params.boundary_layer=0.007"], "H₂-SMC, a smaller boundary layer"),
+    # at 500 Hz the pulse tilts every robot ~10°: its scenario states a p95 bound of 12°, not 6°
     "discrete 2 ms": (["controller.name=h2smc_discrete", "sim.control_period=0.002",
-                       "controller.params={epsilon: 0.75, k: 0.05, boundary_layer: 0.06}"],
-                      "h2smc_discrete at 500 Hz, δ = 0.06"),
+                       "controller.params={epsilon: 0.75, k: 0.05, boundary_layer: 0.06}",
+                       "sweep.max_p95_abs_phi_deg=12"], "h2smc_discrete at 500 Hz, δ = 0.06, p95 tilt ≤ 12°"),
 }
 CHUNK = 16
 
@@ -80,6 +81,7 @@ def main() -> int:
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--budget", type=int, default=256)
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--only", action="append", help="run only this design (repeatable)")
     args = p.parse_args()
     started = time.perf_counter()
     print("# Falsification benchmark\n")
@@ -92,6 +94,8 @@ def main() -> int:
           "uniform Monte Carlo | episodes | corner sweep |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name, (overrides, what) in DESIGNS.items():
+        if args.only and name not in args.only:
+            continue
         sc = load("robustness", overrides)
         an = analyse_law(designed(sc).small_signal(), box(sc), sc.sim.control_period, sc.sim.control_delay)
         seeds = range(args.seeds)
