@@ -32,7 +32,7 @@ def test_sweep_writes_its_files(serial):
     assert set(TABLE1) | {"seed", "success", "reason", "phi_settling_time"} <= set(rows[0])
     for r in rows:  # a robustness value per requirement, the margin their minimum; the controller's every parameter
         values = [float(r[f"robustness_{k}"]) for k in REQUIREMENTS if r[f"robustness_{k}"] != ""]
-        assert {"tilt", "stability", "heading"} <= {k for k in REQUIREMENTS if r[f"robustness_{k}"] != ""}
+        assert {"fall", "tilt", "stability"} <= {k for k in REQUIREMENTS if r[f"robustness_{k}"] != ""}
         assert float(r["margin"]) == min(values)
         assert json.loads(r["controller_params"])["boundary_layer"] == 0.021
     summary = json.loads((out / "summary.json").read_text())
