@@ -109,3 +109,12 @@ def test_closed_loop_with_delay_holds_the_register():
     law = controllers.make("h2", A, B, DT).small_signal()
     M = closed_loop(Phi, Gam, law, 2)
     assert M.shape == (10, 10) and np.allclose(M[:6, 8:], Gam)  # applied: u_{k−2}
+
+
+def test_the_analysis_corners_are_the_corner_sweeps_in_its_order():
+    from mip_mj.scenario import Sweep
+    from mip_mj.sweep import design
+
+    sc = load("robustness")
+    factors = design(Sweep(method="corners", fraction=0.25, names=sc.sweep.names, episodes=256), 0, 256)
+    assert [c.factors for c in sampled.box(sc).corners] == factors
