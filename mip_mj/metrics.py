@@ -10,9 +10,10 @@
 - **overshoot** ``M_p``: peak beyond the target as a percentage of the step size.
 - **deviation**: the pendulum angle's minimum and maximum, degrees.
 - **effort**: ∫ (T1² + T2²) dt in N²·m²·s; **peak torque**: max |T_i| in N·m.
-- **chattering**: total variation of the applied torques per second, Σ|ΔT_i| / (t_end − t0),
-  N·m/s: ≈ 0.5 for the nominal robot rejecting the 1 N·m pulse, hundreds for a limit cycle
-  (the torque alternating sign every control step).
+- **chattering** (torque activity): total variation of the applied torques per second,
+  Σ|ΔT_i| / (t_end − t0), N·m/s: ≈ 0.5 for the nominal robot rejecting the 1 N·m pulse. It
+  counts activity of any kind (sensor noise, a transient in a short window), so limit cycles
+  are judged by :mod:`mip_mj.oscillation`, not by it.
 
 Every metric is measured on the window from the event ``t0`` to the end, except the ones in
 :data:`WHOLE_EPISODE` (``max_abs_phi_deg``: the safety bound, never exceeded, from t = 0).

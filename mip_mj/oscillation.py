@@ -100,10 +100,6 @@ class Oscillation:
     t_from: float
     coherence: float = 0.0
 
-    @property
-    def limit_cycle(self) -> bool:
-        return self.amplitude > 0.0
-
 
 NONE = Oscillation(0.0, None, 0.0, 0.0, -1, math.nan)
 

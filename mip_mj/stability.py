@@ -16,7 +16,6 @@ Pure linear algebra on numpy and scipy: imported by the verdict of every episode
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -108,11 +107,6 @@ def robot_modes(law: SmallSignal, params: MipParams, dt: float, delay: int = 0) 
     with ``delay`` control periods of computation delay."""
     Phi, Gam = discretize(*state_space(params), dt)
     return modes(closed_loop(Phi, Gam, law, delay), dt)
-
-
-def decay_rate(rho: float, dt: float) -> float:
-    """The continuous-time decay rate −ln(ρ)/T (1/s) of a mode of radius ρ (negative: growth)."""
-    return -math.log(rho) / dt if rho > 0 else math.inf
 
 
 def law_of(controller: object) -> SmallSignal | None:

@@ -71,7 +71,7 @@ def summarize(rows: list[dict[str, Any]], sweep: Sweep, n: int) -> dict[str, Any
         "p50_abs_phi_deg": percentile(phi, 50), "p95_abs_phi_deg": p95_phi, "max_abs_phi_deg": percentile(phi, 100),
         "p50_settling_time": percentile(ts, 50), "p95_settling_time": p95_ts,
         "p95_chattering": p95_chat,
-        # stayed up but failed the chattering criterion (a fall that chattered counts as a fall)
+        # stayed up with a torque limit cycle (a fall is reported as a fall only)
         "limit_cycles": sum(1 for r in rows if r["status"] == "ok" and "limit cycle" in (r.get("reason") or "")),
         "falls": sum(1 for r in rows if r["status"] in ("fallen", "diverged")),
         "min_margin": min_margin,
