@@ -123,7 +123,7 @@ class Controller:
 
     def small_signal(self) -> SmallSignal:
         """The controller linearised about e = 0 at its period ``dt`` (for
-        :mod:`mip_mj.sampled`); ValueError where it has none (a relay)."""
+        :mod:`mip_mj.analysis.sampled_loop`); ValueError where it has none (a relay)."""
         raise NotImplementedError(f"{type(self).__name__} does not give its small-signal gain")
 
 

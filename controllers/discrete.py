@@ -18,7 +18,7 @@ import scipy.linalg
 from mip_mj.controllers.base import NonNegative, Weights, register
 from mip_mj.controllers.h2 import PAPER_Q, PAPER_R, _as_matrix
 from mip_mj.controllers.smc import UnitVectorSMC
-from mip_mj.linear import discretize
+from mip_mj.robot.linear import discretize
 
 #: Boundary layer δ (N·m/s) of h2smc_discrete: the sampling-aware choice for this design,
 #: computed exactly as for h2smc (``controllers/smc.py``, SAMPLING_AWARE_BOUNDARY_LAYER):

@@ -17,9 +17,9 @@ from mip_mj.controllers import kernels
 from mip_mj.controllers.base import Controller, Kernel, SmallSignal, Weights, register
 
 #: Default weights: NOT printed by the paper (it gives no Q, R). Fitted so that eq. 46 on
-#: the Table 1 model reproduces the paper's printed K (:data:`mip_mj.paper.PAPER_K`,
+#: the Table 1 model reproduces the paper's printed K (:data:`mip_mj.robot.paper.PAPER_K`,
 #: Section IV): diag Q to 4 digits, R = 0.8·I; see tests/test_controllers.py. They are this
-#: controller's defaults, not paper values, so they live here and not in :mod:`mip_mj.paper`.
+#: controller's defaults, not paper values, so they live here and not in :mod:`mip_mj.robot.paper`.
 PAPER_Q = (2.0002, 0.7957, 1.0001, 0.9978, 4.501, 1.0305)
 PAPER_R = 0.8
 

@@ -1,6 +1,6 @@
 """The built-in control laws as compiled kernels (numba ``@njit``, no fastmath).
 
-The Python controller classes and the compiled episode loop (:mod:`mip_mj.compiled_loop`)
+The Python controller classes and the compiled episode loop (:mod:`mip_mj.sim.compiled_loop`)
 call the same machine code, so both paths give bit-identical torques. Every law has the
 signature ``law(t, x, r, p, z, u, sig)``: time t (s), state x and reference r (paper state,
 eq. 13), its parameters p and internal state z (float64 arrays, z updated in place), and

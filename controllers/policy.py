@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from mip_mj.controllers.base import Controller, register
-from mip_mj.trajectory import STATE_NAMES  # numpy only: no MuJoCo here either
+from mip_mj.robot.state import STATE_NAMES  # numpy only: no MuJoCo here either
 
 #: The observation vector: the measured state, then the reference (SI units, rad).
 OBSERVATION_NAMES = (*STATE_NAMES, *(f"{n}_ref" for n in STATE_NAMES))

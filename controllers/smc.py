@@ -14,7 +14,7 @@ the units of a torque rate and ``boundary_layer`` δ is comparable between desig
 δ > 0, u_sw = −γ s/(‖s‖ + δ), the usual cure for chattering. It does not vanish on or near
 the surface: for ‖s‖ ≪ δ it is the linear gain u_sw ≈ −(γ(0)/δ) s = −(γ(0)/δ) 2BᵀP e
 (:meth:`UnitVectorSMC.small_signal`), which adds to K and, sampled, can make the loop unstable
-(:mod:`mip_mj.sampled`).
+(:mod:`mip_mj.analysis.sampled_loop`).
 
 Reaching the surface s = 0 in finite time needs more than V̇ < 0: along the nominal
 closed loop ṡ = 2BᵀP A_o e + Γ(u_sw + ξ), so s·ṡ < 0 everywhere off the surface when
@@ -39,7 +39,7 @@ from mip_mj.controllers.h2 import H2StateFeedback
 DEFAULT_POLES = (-0.6, -0.8, -1.0, -1.5, -3.0, -12.0)
 
 #: H₂-SMC's default boundary layer δ (N·m/s), chosen by the sampled-data analysis
-#: (:func:`mip_mj.sampled.sampling_aware_boundary_layer`): twice (a gain margin of 2 on the
+#: (:func:`mip_mj.analysis.sampled_loop.sampling_aware_boundary_layer`): twice (a gain margin of 2 on the
 #: switching gain γ/δ) the smallest δ for which the small-signal loop, ZOH-sampled at 1 kHz,
 #: is Schur on all 256 corners of ±25 % on every Table 1 parameter (0.01048 → 0.02096),
 #: rounded up. Recompute: ``python -m mip_mj.analyze robustness --boundary-layer``. The

@@ -20,9 +20,9 @@ import statistics
 import sys
 import time
 
+from mip_mj.analysis.sampled_loop import analyse_law, box
+from mip_mj.cli.preflight import design as designed
 from mip_mj.falsify.search import failed, search, space_of
-from mip_mj.preflight import design as designed
-from mip_mj.sampled import analyse_law, box
 from mip_mj.scenario import Sweep, load
 from mip_mj.sweep import design, episode_seeds, run_local
 

@@ -27,12 +27,13 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import welch
 
-from mip_mj.episode import make_controller, simulate
-from mip_mj.oscillation import detrended, tail_start
-from mip_mj.outcome import evaluate, event_time
-from mip_mj.requirements import quiet_from
+from mip_mj.analysis.stability import law_of
 from mip_mj.scenario import load
-from mip_mj.stability import law_of
+from mip_mj.sim.episode import simulate
+from mip_mj.sim.setup import make_controller
+from mip_mj.verdict.oscillation import detrended, tail_start
+from mip_mj.verdict.outcome import evaluate, event_time
+from mip_mj.verdict.requirements import quiet_from
 
 PAPER = ["controller.params.boundary_layer=0.001"]
 SMALL = ["controller.params={epsilon: 0.075, k: 0.005, boundary_layer: 0.0001}"]  # the paper's γ/δ, a tenth of γ

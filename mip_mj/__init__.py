@@ -14,3 +14,23 @@ os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off")
 # threads (or a sweep's other worker) need. One BLAS thread, unless OPENBLAS_NUM_THREADS says
 # otherwise; it takes effect only when numpy is imported after mip_mj (as by every command).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def lazy_exports(package: str, exports: dict[str, tuple[str, ...]]):
+    """A package face that imports a submodule only when one of its names is first used:
+    ``exports`` maps a submodule (relative to ``package``) to the names it provides. Returns
+    the module's ``__getattr__`` and ``__dir__`` (PEP 562), so that importing one light part
+    of a package (``mip_mj.sweep.designs``) does not load its pool, executors and loop."""
+    import importlib
+
+    where = {name: module for module, names in exports.items() for name in names}
+
+    def attribute(name: str):
+        if name not in where:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        return getattr(importlib.import_module(f"{package}.{where[name]}"), name)
+
+    def names() -> list[str]:
+        return sorted(where)
+
+    return attribute, names

@@ -1,15 +1,15 @@
 """``python -m mip_mj.analyze SCENARIO [--set K=V ...] [--json] [--boundary-layer]``: the
-sampled-data analysis of the scenario's controller on the linear model (:mod:`mip_mj.sampled`).
+sampled-data analysis of the scenario's controller on the linear model (:mod:`mip_mj.analysis.sampled_loop`).
 
 Prints the spectral radius ρ of the small-signal loop, zero-order-hold sampled at the
 control period with ``sim.control_delay``, at nominal and on every corner of the scenario's
 ±fraction box (the sweep section's, else ``robot.randomize``), and lists the corners
-predicted to fail (ρ ≥ 1), the fast-mode stability degree 1 − ρ_fast (:mod:`mip_mj.stability`:
+predicted to fail (ρ ≥ 1), the fast-mode stability degree 1 − ρ_fast (:mod:`mip_mj.analysis.stability`:
 the slow near-integrator modes left out) at nominal and on the worst corner, and the robust
-margin (:mod:`mip_mj.robust_margin`): the largest scaling of the box with every robot stable,
+margin (:mod:`mip_mj.analysis.robust_margin`): the largest scaling of the box with every robot stable,
 corners and a global search of the interior, with the interior's worst robot beside the worst
 corner (``--no-margin`` skips it: ~3 s). ``--boundary-layer`` also prints the sampling-aware boundary
-layer of the controller (:func:`mip_mj.sampled.sampling_aware_boundary_layer`). Exit code 0
+layer of the controller (:func:`mip_mj.analysis.sampled_loop.sampling_aware_boundary_layer`). Exit code 0
 when the loop is Schur on every corner, 1 when some corner is predicted to fail, 2 for bad
 input (including a controller with no small-signal law).
 """
@@ -23,15 +23,16 @@ from typing import Any
 
 import numpy as np
 
-from mip_mj import options
 from mip_mj import scenario as scenario_mod
+from mip_mj.analysis.robust_margin import BoxPoint, RobustMargin, robust_margin
+from mip_mj.analysis.sampled_loop import GAIN_MARGIN, Analysis, analyse_law, box, sampling_aware_boundary_layer
+from mip_mj.analysis.stability import SLOW_BAND
+from mip_mj.cli import options
+from mip_mj.cli.exit_codes import Exit, command
+from mip_mj.cli.preflight import design
 from mip_mj.controllers import effective_params
-from mip_mj.exit_codes import Exit, command
-from mip_mj.preflight import design
-from mip_mj.robust_margin import BoxPoint, RobustMargin, robust_margin
-from mip_mj.sampled import GAIN_MARGIN, Analysis, analyse_law, box, sampling_aware_boundary_layer
-from mip_mj.scenario import Scenario, ScenarioError
-from mip_mj.stability import SLOW_BAND
+from mip_mj.errors import ScenarioError
+from mip_mj.scenario import Scenario
 
 
 def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:

@@ -22,7 +22,7 @@ from typing import Any
 import numba
 
 #: The modules whose source the cached machine code is compiled from.
-SOURCES = ("mip_mj.compiled_loop", "mip_mj.plant_kernel", "mip_mj.native", "mip_mj.controllers.kernels")
+SOURCES = ("mip_mj.sim.compiled_loop", "mip_mj.robot.plant_kernel", "mip_mj.sim.native", "mip_mj.controllers.kernels")
 
 
 def _origin(module: str) -> Path:

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from mip_mj.windows import Window
+from mip_mj.scenario.windows import Window
 
 DPI = 150
 LETTERS = "abcdefghijklmnop"

@@ -24,12 +24,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-from mip_mj.exit_codes import Exit, RunFailedError, command, one_line
+from mip_mj.cli.exit_codes import Exit, command
+from mip_mj.errors import RunFailedError, ScenarioError, StopSignalError, one_line
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import rerun as rerun_log
-from mip_mj.scenario import ScenarioError
-from mip_mj.viewer import StopSignalError, WebServe, run_viewer, stop_on_signals, viewer_binary
-from mip_mj.windows import disturbance_windows
+from mip_mj.logs.viewer import WebServe, run_viewer, stop_on_signals, viewer_binary
+from mip_mj.scenario.windows import disturbance_windows
 
 T = TypeVar("T")
 

@@ -10,16 +10,18 @@ import json
 import sys
 from pathlib import Path
 
-from mip_mj import options, preflight
 from mip_mj import scenario as scenario_mod
+from mip_mj.analysis.stability import law_of
+from mip_mj.cli import options, preflight
+from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.controllers import Controller
-from mip_mj.episode import make_controller, simulate
-from mip_mj.exit_codes import Exit, RunFailedError, command, one_line
-from mip_mj.logged_episode import run_logged
-from mip_mj.outcome import evaluate
-from mip_mj.scenario import Scenario, ScenarioError
-from mip_mj.stability import law_of
-from mip_mj.summary import as_json, side_by_side, text
+from mip_mj.errors import RunFailedError, ScenarioError, one_line
+from mip_mj.logs.recording import run_logged
+from mip_mj.scenario import Scenario
+from mip_mj.sim.episode import simulate
+from mip_mj.sim.setup import make_controller
+from mip_mj.verdict.outcome import evaluate
+from mip_mj.verdict.summary import as_json, side_by_side, text
 
 
 def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:

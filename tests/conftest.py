@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mip_mj import controllers
-from mip_mj.params import NOMINAL
+from mip_mj.robot.params import NOMINAL
 
 #: The shipped robustness scenario (the sweep's), by path.
 ROBUSTNESS = str(Path(__file__).resolve().parent.parent / "scenarios" / "robustness.yaml")

@@ -1,5 +1,5 @@
-"""The numpy chunk layout of issue 13 (``mip_mj/logs/mcap_chunk.py`` before the compiled
-:mod:`mip_mj.logs.mcap_layout`), kept as the reference the compiled layout is tested
+"""The numpy chunk layout of issue 13 (``mip_mj/logs/mcap/chunk.py`` before the compiled
+:mod:`mip_mj.logs.mcap.layout`), kept as the reference the compiled layout is tested
 against byte for byte (tests/test_mcap_layout.py). One change: merging index entries of
 one channel kept the log times in int64 (main concatenated uint64 with int64, which numpy
 makes float64: /tf index times off by up to 128 ns at today's epoch)."""
@@ -11,11 +11,11 @@ from dataclasses import dataclass
 import numpy as np
 from mcap.opcode import Opcode
 
-from mip_mj.logs import mcap_tf
 from mip_mj.logs.foxglove_scene import scene_update
-from mip_mj.logs.mcap_chunk import HEADER, INDEX_ENTRY, PREFIX, Chunk, message_index
-from mip_mj.logs.mcap_writer import McapSink, frames
-from mip_mj.trajectory import Trajectory
+from mip_mj.logs.mcap import tf as mcap_tf
+from mip_mj.logs.mcap.chunk import HEADER, INDEX_ENTRY, PREFIX, Chunk, message_index
+from mip_mj.logs.mcap.writer import McapSink, frames
+from mip_mj.sim.trajectory import Trajectory
 
 
 @dataclass

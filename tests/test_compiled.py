@@ -5,11 +5,13 @@ import numpy as np
 import pytest
 from conftest import registered
 
-from mip_mj import compiled_loop, controllers, native
-from mip_mj.episode import Episode, make_controller, python_stepper, run, simulate
-from mip_mj.plant import compile_model
+from mip_mj import controllers
+from mip_mj.robot.plant import compile_model
 from mip_mj.scenario import validate
-from mip_mj.trajectory import ARRAY_FIELDS, KEPT_FIELDS, LOG_ONLY_FIELDS, WINDOW_FIELDS
+from mip_mj.sim import compiled_loop, native
+from mip_mj.sim.episode import Episode, python_stepper, run, simulate
+from mip_mj.sim.setup import make_controller
+from mip_mj.sim.trajectory import ARRAY_FIELDS, KEPT_FIELDS, LOG_ONLY_FIELDS, WINDOW_FIELDS
 
 BUILT_IN = ("h2", "h2smc", "smc", "pid", "ibsmc", "optimal_smc")
 
@@ -263,9 +265,9 @@ def test_the_bench_replay_of_an_episodes_physics_ends_where_the_episode_did(name
     """mip_mj.bench's physics floor replays an episode's own mj_steps: its applied torques and
     its disturbance table (a 1 N·m pulse; two physics steps per control period in the second
     case; none in the third) on a fresh copy reach the episode's final state bit for bit."""
-    from mip_mj.bench_replay import replay
-    from mip_mj.episode import episode_params
+    from mip_mj.bench.replay import replay
     from mip_mj.scenario import load
+    from mip_mj.scenario.draws import episode_params
 
     sc = load(name, sets)
     params = episode_params(sc, sc.seed)

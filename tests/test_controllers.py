@@ -11,10 +11,10 @@ from conftest import registered
 from mip_mj import controllers
 from mip_mj.controllers.h2 import PAPER_Q, PAPER_R, H2StateFeedback, h2_gain
 from mip_mj.controllers.smc import UnitVectorSMC
-from mip_mj.episode import simulate
-from mip_mj.linear import simulate_linear, state_space
-from mip_mj.paper import PAPER_K
+from mip_mj.robot.linear import simulate_linear, state_space
+from mip_mj.robot.paper import PAPER_K
 from mip_mj.scenario import validate
+from mip_mj.sim.episode import simulate
 
 A, B = state_space()
 DT = 0.001

@@ -7,10 +7,10 @@ import scipy.integrate
 import scipy.linalg
 
 from mip_mj import controllers
+from mip_mj.analysis.sampled_loop import GAIN_MARGIN, analyse_law, box, sampling_aware_boundary_layer
 from mip_mj.controllers.discrete import DISCRETE_BOUNDARY_LAYER, sampled_cost
 from mip_mj.controllers.h2 import PAPER_Q, PAPER_R
-from mip_mj.linear import discretize, state_space
-from mip_mj.sampled import GAIN_MARGIN, analyse_law, box, sampling_aware_boundary_layer
+from mip_mj.robot.linear import discretize, state_space
 from mip_mj.scenario import load
 
 A, B = state_space()

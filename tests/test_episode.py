@@ -8,12 +8,12 @@ import pytest
 from conftest import registered
 
 from mip_mj import controllers, run
-from mip_mj.disturbance import Disturbances
-from mip_mj.episode import simulate
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import npz as npz_log
-from mip_mj.plant import compile_model
+from mip_mj.robot.plant import compile_model
 from mip_mj.scenario import validate
+from mip_mj.sim.disturbance import Disturbances
+from mip_mj.sim.episode import simulate
 
 
 class NanController(controllers.Controller):

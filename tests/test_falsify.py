@@ -9,7 +9,7 @@ from conftest import csv_rows
 
 from mip_mj import falsify, run
 from mip_mj.falsify import command
-from mip_mj.params import TABLE1
+from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import load
 
 #: 5 s episodes (the pulse from 3.0-4.0 s for 0.5-1 s); the position is still away when they end.

@@ -16,10 +16,11 @@ import pytest
 from conftest import registered
 from mcap.reader import make_reader
 
-from mip_mj import compiled_loop, controllers, episode, replay, run, sweep
+from mip_mj import controllers, replay, run, sweep
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.scenario import load
 from mip_mj.scenario.loading import parse_value
+from mip_mj.sim import compiled_loop, episode
 from mip_mj.sweep import command as sweep_command
 from mip_mj.sweep.results import COLUMNS
 

@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from mip_mj.episode import simulate
-from mip_mj.params import TABLE1
 from mip_mj.plotting import pyplot, robust_ylim
 from mip_mj.report.figures import control_figure, overlay_figure, states_figure
+from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import load
+from mip_mj.scenario.windows import disturbance_windows
+from mip_mj.sim.episode import simulate
 from mip_mj.sweep.figures import write_figures
-from mip_mj.windows import disturbance_windows
 
 
 def dpi(path):

@@ -12,8 +12,8 @@ from mcap.reader import make_reader
 import mip_mj.foxglove
 from mip_mj import run
 from mip_mj.logs import mcap as mcap_log
-from mip_mj.logs.mcap_reader import protobuf_class
-from mip_mj.params import TABLE1
+from mip_mj.logs.mcap.reader import protobuf_class
+from mip_mj.robot.params import TABLE1
 
 
 @pytest.fixture(scope="module")

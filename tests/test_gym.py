@@ -13,11 +13,13 @@ from gymnasium.utils.env_checker import check_env
 import mip_mj.gym
 from mip_mj import run
 from mip_mj import scenario as scenario_mod
-from mip_mj.episode import episode_params, make_controller, simulate
 from mip_mj.gym import RewardWeights, controller_policy
 from mip_mj.logs import npz
-from mip_mj.outcome import evaluate
-from mip_mj.trajectory import ARRAY_FIELDS
+from mip_mj.scenario.draws import episode_params
+from mip_mj.sim.episode import simulate
+from mip_mj.sim.setup import make_controller
+from mip_mj.sim.trajectory import ARRAY_FIELDS
+from mip_mj.verdict.outcome import evaluate
 
 #: robustness.yaml (±25 % draw, 1 N·m matched pulse) shortened, with sensor noise on φ and φ̇.
 SHORT = ["sim.duration=3.0", "disturbances.0.start=1.0", "sensor_noise.std={phi: 0.001, phi_dot: 0.01}"]

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from mip_mj.linear import coefficients, open_loop_poles, state_space
-from mip_mj.paper import PAPER_UNSTABLE_POLE
-from mip_mj.params import NOMINAL
+from mip_mj.robot.linear import coefficients, open_loop_poles, state_space
+from mip_mj.robot.paper import PAPER_UNSTABLE_POLE
+from mip_mj.robot.params import NOMINAL
 
 
 def _planar(p):
@@ -56,8 +56,8 @@ def test_state_space_structure_and_poles():
 def test_b5_is_eq_27_as_printed():
     """Eq. 27 as the paper prints it, [M_b R² + 2M_w R² + 2I_a] + M_b h R over
     [(M_b + 2M_w)R² + 2I_a] I_x + 2 M_b h² (M_w R² + I_a), is the b5 used here (no misprint)."""
-    from mip_mj.linear import coefficients
-    from mip_mj.params import NOMINAL
+    from mip_mj.robot.linear import coefficients
+    from mip_mj.robot.params import NOMINAL
 
     for p in (NOMINAL, NOMINAL.randomized(5)):
         num = p.M_b * p.R**2 + 2 * p.M_w * p.R**2 + 2 * p.I_a + p.M_b * p.h * p.R

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from mip_mj import replay, run
-from mip_mj.episode import simulate
 from mip_mj.logs import mcap as mcap_log
-from mip_mj.plant import STATE_NAMES
+from mip_mj.robot.state import STATE_NAMES
 from mip_mj.scenario import load
+from mip_mj.sim.episode import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 RERUN = str(Path(sys.executable).with_name("rerun"))
@@ -60,7 +60,7 @@ def test_mcap_messages_decode_with_the_descriptor_in_the_file(logged):
     from google.protobuf.descriptor_pb2 import FileDescriptorSet
     from mcap.reader import make_reader
 
-    from mip_mj.logs.mcap_reader import protobuf_class
+    from mip_mj.logs.mcap.reader import protobuf_class
 
     _rc, files, traj = logged
     expected = {"/mip/state": np.column_stack([traj.t, traj.state]),
@@ -153,7 +153,7 @@ def test_replay_without_display_says_what_to_do(logged, capsys, monkeypatch):
 KILLED = textwrap.dedent("""
     import sys
     from pathlib import Path
-    from mip_mj.episode import simulate
+    from mip_mj.sim.episode import simulate
     from mip_mj.logs.mcap import McapSink
     from mip_mj.scenario import load
     sc = load(sys.argv[1], ["sim.duration=60"])
@@ -210,10 +210,10 @@ def test_the_readme_matplotlib_example_runs(logged, tmp_path, monkeypatch):
 
 def test_rerun_views_hold_one_unit_each_and_mark_the_disturbance(logged):
     from mip_mj.logs import rerun as rerun_log
-    from mip_mj.logs.mcap_schema import field_unit
+    from mip_mj.logs.mcap.schema import field_unit
     from mip_mj.logs.rerun_series import SeriesStream
-    from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, TORQUE_NAMES
-    from mip_mj.windows import disturbance_windows
+    from mip_mj.robot.state import COMMAND_NAMES, DISTURBANCE_NAMES, TORQUE_NAMES
+    from mip_mj.scenario.windows import disturbance_windows
 
     _rc, files, traj = logged
     stream = SeriesStream(traj.signal_names)

@@ -12,13 +12,13 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 
-from mip_mj.episode import simulate
 from mip_mj.logs import mcap as mcap_log
-from mip_mj.logs import mcap_tf
-from mip_mj.logs.mcap_protobuf import FlatLayout, descriptor_set, varint
-from mip_mj.logs.mcap_reader import protobuf_class
+from mip_mj.logs.mcap import tf as mcap_tf
+from mip_mj.logs.mcap.protobuf import FlatLayout, descriptor_set, varint
+from mip_mj.logs.mcap.reader import protobuf_class
+from mip_mj.robot.state import STATE_NAMES
 from mip_mj.scenario import load
-from mip_mj.trajectory import STATE_NAMES
+from mip_mj.sim.episode import simulate
 
 EDGES = [0, 1, 127, 128, 300, 16383, 16384, 999_999_999, 1_797_134_349, 2**35, 2**63 - 1]
 

@@ -1,4 +1,4 @@
-"""The compiled chunk layout (mip_mj/logs/mcap_layout.py) against the numpy layout it
+"""The compiled chunk layout (mip_mj/logs/mcap/layout.py) against the numpy layout it
 replaced (tests/mcap_numpy_chunk.py): the same file bytes for pose grids that chunks do and
 do not start on, chunks without a pose, one-sample chunks, with and without the disturbance
 channel, a control channel with more than 15 fields (2-byte protobuf keys) and NaN/inf
@@ -13,9 +13,9 @@ import pytest
 from mcap.stream_reader import StreamReader
 from mcap_numpy_chunk import NumpySink  # tests/ is on sys.path (pytest, rootdir-less tests folder)
 
-from mip_mj.episode import simulate
-from mip_mj.logs.mcap_writer import McapSink
+from mip_mj.logs.mcap.writer import McapSink
 from mip_mj.scenario import load
+from mip_mj.sim.episode import simulate
 
 #: an origin that float64 cannot hold to the nanosecond (as a wall-clock origin is)
 ORIGIN_NS = 1_800_000_000 * 10**9 + 123
@@ -85,7 +85,7 @@ def test_the_crc_is_the_standard_librarys():
     """zlib-ng's crc32 (the writer's and the reader's) gives zlib's CRC-32, whole and chained."""
     import zlib
 
-    from mip_mj.logs.mcap_chunk import crc32
+    from mip_mj.logs.mcap.chunk import crc32
 
     data = np.random.default_rng(0).integers(0, 256, 480_001, dtype=np.uint8).tobytes()
     assert crc32(data) == zlib.crc32(data)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from mip_mj import metrics
+from mip_mj.verdict import metrics
 
 t = np.linspace(0, 20, 200001)
 

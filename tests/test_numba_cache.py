@@ -17,8 +17,8 @@ def test_the_cache_folder_is_keyed_on_every_inlined_source():
 
 
 def test_only_the_projects_functions_are_cached_there(tmp_path):
-    from mip_mj import compiled_loop
     from mip_mj.controllers import kernels
+    from mip_mj.sim import compiled_loop
 
     for fn in (compiled_loop.run_chunk, kernels.control):  # the dispatchers' cache folder
         assert fn._cache._cache_path.startswith(numba_cache.CACHE_DIR)

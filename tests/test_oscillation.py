@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from mip_mj import oscillation
-from mip_mj.oscillation import channel, detect, tail_start
+from mip_mj.verdict import oscillation
+from mip_mj.verdict.oscillation import channel, detect, tail_start
 
 DT = 1e-3
 N = 4000  # 4 s tails

@@ -8,10 +8,10 @@ import pytest
 from conftest import ROBUSTNESS
 
 from mip_mj import run
-from mip_mj.episode import make_controller
-from mip_mj.outcome import bound_margin
-from mip_mj.params import NOMINAL, TABLE1
+from mip_mj.robot.params import NOMINAL, TABLE1
 from mip_mj.scenario import load
+from mip_mj.sim.setup import make_controller
+from mip_mj.verdict.outcome import bound_margin
 
 LIMIT_CYCLE_SEED = 2855298535  # a ±25 % draw on which δ = 1e-3 at 1 kHz limit-cycles after the pulse
 QUIET = ["--json", "--no-mcap", "--no-rerun"]
@@ -111,8 +111,8 @@ def test_a_pulse_that_ends_late_leaves_its_transient_out_of_the_tail(capsys, tmp
 
 def test_the_tilt_robustness_is_signal_temporal_logic_robustness_normalized():
     rtamt = pytest.importorskip("rtamt")
-    from mip_mj.episode import simulate
-    from mip_mj.outcome import evaluate
+    from mip_mj.sim.episode import simulate
+    from mip_mj.verdict.outcome import evaluate
 
     for magnitude in (1.0, 3.0):  # holds at 20 deg, and a bound of 6 deg that fails
         sc = load("disturbance", [f"disturbances.0.magnitude={magnitude}", "success.max_abs_phi=0.1047"])

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from mip_mj.params import NOMINAL, TABLE1, MipParams
+from mip_mj.robot.params import NOMINAL, TABLE1, MipParams
 
 
 def test_nominal_is_table1():

@@ -4,11 +4,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from mip_mj import plant
-from mip_mj.fidelity import PULSE, growth_rate, pulse_response
-from mip_mj.linear import coefficients
-from mip_mj.params import NOMINAL
-from mip_mj.plant import StateMap, compile_model, model_spec
+from mip_mj.robot import plant
+from mip_mj.robot.fidelity import PULSE, growth_rate, pulse_response
+from mip_mj.robot.linear import coefficients
+from mip_mj.robot.params import NOMINAL
+from mip_mj.robot.plant import StateMap, compile_model, model_spec
 
 
 def test_compiled_model_matches_parameters(params):

@@ -111,7 +111,7 @@ def test_web_viewer_ends_when_the_replay_is_killed(mcap_file, tmp_path):
 def test_a_stop_signal_while_rebuilding_is_not_reported_as_a_bad_file(tmp_path, monkeypatch):
     """SIGTERM during the (long) rebuild of a big log stops the replay; it is no corrupt input."""
     from mip_mj import replay as replay_cmd
-    from mip_mj.viewer import StopSignalError
+    from mip_mj.errors import StopSignalError
 
     def stopped(path, log=None):
         raise StopSignalError(15)

@@ -6,13 +6,15 @@ import json
 import numpy as np
 import pytest
 
-from mip_mj import analyze, controllers, sampled
+from mip_mj import analyze, controllers
+from mip_mj.analysis import sampled_loop as sampled
 from mip_mj.controllers import SmallSignal
 from mip_mj.controllers.smc import SAMPLING_AWARE_BOUNDARY_LAYER
-from mip_mj.episode import Episode, make_controller, simulate
-from mip_mj.linear import state_space
-from mip_mj.metrics import total_variation_rate
+from mip_mj.robot.linear import state_space
 from mip_mj.scenario import load
+from mip_mj.sim.episode import Episode, simulate
+from mip_mj.sim.setup import make_controller
+from mip_mj.verdict.metrics import total_variation_rate
 
 A, B = state_space()
 DT = 0.001

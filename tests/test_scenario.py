@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from mip_mj import run, scenario
-from mip_mj.scenario import ScenarioError
+from mip_mj.errors import ScenarioError
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted((ROOT / "scenarios").glob("*.yaml"))
@@ -116,7 +116,7 @@ def test_the_readme_example_is_a_valid_scenario_that_runs():
 
     import yaml
 
-    from mip_mj.episode import simulate
+    from mip_mj.sim.episode import simulate
 
     block = re.search(r"```yaml\n(.*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
     sc = scenario.validate(yaml.safe_load(block), "README.md")

@@ -7,13 +7,14 @@ import json
 import numpy as np
 import pytest
 
-from mip_mj import analyze, controllers, sampled
+from mip_mj import analyze, controllers
+from mip_mj.analysis import sampled_loop as sampled
+from mip_mj.analysis.robust_margin import Scaled, robust_margin
+from mip_mj.analysis.stability import SCHUR_TOL, closed_loop, modes, noise_torque_rms, robot_modes
 from mip_mj.controllers import SmallSignal
-from mip_mj.linear import discretize, state_space
-from mip_mj.params import NOMINAL
-from mip_mj.robust_margin import Scaled, robust_margin
+from mip_mj.robot.linear import discretize, state_space
+from mip_mj.robot.params import NOMINAL
 from mip_mj.scenario import load
-from mip_mj.stability import SCHUR_TOL, closed_loop, modes, noise_torque_rms, robot_modes
 
 DT = 1e-3
 A, B = state_space(NOMINAL)

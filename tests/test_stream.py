@@ -4,10 +4,12 @@ episode, bit for bit, and stays the size of one chunk."""
 import numpy as np
 import pytest
 
-from mip_mj import compiled_loop
-from mip_mj.episode import Episode, Seeds, make_controller, simulate
 from mip_mj.scenario import validate
-from mip_mj.trajectory import ARRAY_FIELDS, KEPT_FIELDS, WINDOW_FIELDS, Trajectory
+from mip_mj.scenario.draws import Seeds
+from mip_mj.sim import compiled_loop
+from mip_mj.sim.episode import Episode, simulate
+from mip_mj.sim.setup import make_controller
+from mip_mj.sim.trajectory import ARRAY_FIELDS, KEPT_FIELDS, WINDOW_FIELDS, Trajectory
 
 MIXED = (  # a pulse off the control grid, wheel noise (drawn in the table or the loop), a yaw impulse
     {"target": "wheel_torque", "shape": "pulse", "magnitude": 0.3, "start": 0.2013, "duration": 0.3},
@@ -112,8 +114,9 @@ def test_short_episodes_are_not_windowed_and_the_gym_episode_holds_everything():
 
 
 def test_preflight_counts_a_streamed_run_by_what_it_keeps_and_an_npz_run_whole():
-    from mip_mj import preflight, run
-    from mip_mj.scenario import ScenarioError
+    from mip_mj import run
+    from mip_mj.cli import preflight
+    from mip_mj.errors import ScenarioError
 
     hour = ["disturbance", "--set", "sim.duration=3600", "--max-memory", "1500", "--out", "/nonexistent"]
     sc, _ctrl = run.prepare(run.parse_args(hour, "run"))  # fits: ~950 MiB estimated

@@ -8,9 +8,9 @@ import pytest
 from conftest import csv_rows, registered
 
 from mip_mj import controllers, run, sweep
-from mip_mj.outcome import REQUIREMENTS
-from mip_mj.params import TABLE1
+from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import Sweep, load
+from mip_mj.verdict.outcome import REQUIREMENTS
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = str(ROOT / "scenarios" / "robustness.yaml")
@@ -133,7 +133,7 @@ def test_ray_executor_matches_local(serial, tmp_path):
 def test_design_episodes_keep_the_controller_on_the_nominal_model():
     """A corner runs the scaled robot, but its controller is still designed on the nominal:
     it must not know the draw."""
-    from mip_mj.episode import make_controller
+    from mip_mj.sim.setup import make_controller
 
     sc = load(SCENARIO)
     factors = dict.fromkeys(TABLE1, 1.25)

@@ -1,4 +1,4 @@
-"""A sweep worker's episodes reuse their MjData (mip_mj.episode_setup.DataCache): an episode on
+"""A sweep worker's episodes reuse their MjData (mip_mj.sim.setup.DataCache): an episode on
 a reused MjData gives the samples a fresh one gives, bit for bit, whatever ran on it before
 (another draw, a fall, a MuJoCo divergence), a model of another structure gets its own, and
 a batch's episodes each hold their own until they end."""
@@ -7,10 +7,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from mip_mj.episode import DataCache, Episode, episode_params, simulate
-from mip_mj.plant import MODEL_PATH
+from mip_mj.robot.plant import MODEL_PATH
 from mip_mj.scenario import load
-from mip_mj.trajectory import ARRAY_FIELDS
+from mip_mj.scenario.draws import episode_params
+from mip_mj.sim.episode import Episode, simulate
+from mip_mj.sim.setup import DataCache
+from mip_mj.sim.trajectory import ARRAY_FIELDS
 
 
 def _fresh_state(data, model):

@@ -1,4 +1,4 @@
-"""Worst-case search over the scenario's parameter box: ``python -m mip_mj.falsify`` (or
+"""Worst-case search over the scenario"s parameter box: ``python -m mip_mj.falsify`` (or
 ``mip-mj falsify``).
 
 ``search``   the box, differential evolution over it, the evaluated episodes
@@ -6,8 +6,12 @@
 ``command``  the command: arguments, executor, summary text, exit code
 """
 
-from mip_mj.falsify.command import main, parse_args, summary_text
-from mip_mj.falsify.outputs import write_outputs
-from mip_mj.falsify.search import Search, Space, search, space_of
+from mip_mj import lazy_exports
 
-__all__ = ["Search", "Space", "main", "parse_args", "search", "space_of", "summary_text", "write_outputs"]
+# Each name is imported from its module when first used: importing one part of the package
+# (its designs, its statistics) loads nothing else.
+__getattr__, __dir__ = lazy_exports(__name__, {
+    "command": ("main", "parse_args", "summary_text",),
+    "outputs": ("write_outputs",),
+    "search": ("Search", "Space", "search", "space_of",),
+})

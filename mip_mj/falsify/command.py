@@ -19,14 +19,15 @@ import sys
 import time
 from pathlib import Path
 
-from mip_mj import options, preflight
 from mip_mj import scenario as scenario_mod
-from mip_mj.exit_codes import Exit, command
+from mip_mj.cli import options, preflight
+from mip_mj.cli.exit_codes import Exit, command
+from mip_mj.errors import ScenarioError
 from mip_mj.falsify.outputs import write_outputs
 from mip_mj.falsify.search import Search, search, space_of
-from mip_mj.params import TABLE1
-from mip_mj.scenario import ScenarioError
-from mip_mj.sweep import Progress, run_local, run_ray
+from mip_mj.robot.params import TABLE1
+from mip_mj.sweep.executors import run_local, run_ray
+from mip_mj.sweep.progress import Progress
 
 
 def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:

@@ -10,9 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from mip_mj.outcome import REQUIREMENTS, bound_margin
-from mip_mj.scenario import Scenario, ScenarioError, with_values
+from mip_mj.errors import ScenarioError
+from mip_mj.scenario import Scenario, with_values
 from mip_mj.sweep.statistics import margin, settle
+from mip_mj.verdict.outcome import REQUIREMENTS, bound_margin
 
 
 @dataclass(frozen=True)

@@ -10,10 +10,10 @@ from typing import Any
 import numpy as np
 
 from mip_mj.falsify.search import Search, failed
-from mip_mj.params import TABLE1
+from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import Scenario, Sweep
-from mip_mj.sweep import standalone_scenario, write_csv, write_scenario
-from mip_mj.sweep.results import write_summary
+from mip_mj.sweep.results import write_csv, write_summary
+from mip_mj.sweep.standalone import standalone_scenario, write_scenario
 from mip_mj.sweep.statistics import margin
 
 

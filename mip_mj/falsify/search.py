@@ -7,7 +7,7 @@ named parameter × (1 + fraction·v_i), exactly a sweep design's factors) and th
 corners, where a parametric box's worst case often lies, positive probability.
 
 **Objectives.** Every episode yields one robustness value per requirement
-(:mod:`mip_mj.outcome`: ``robustness_<name>`` in its row) and the sweep's thresholds read as
+(:mod:`mip_mj.verdict.outcome`: ``robustness_<name>`` in its row) and the sweep's thresholds read as
 bounds on one episode (``sweep_tilt``: max |φ| against ``max_p95_abs_phi_deg``,
 ``sweep_settling``, ``sweep_margin``): a robot beyond a p95 bound is a counterexample to it
 once 5 % of the box is like it, so a sweep that fails a threshold and this search state the
@@ -15,8 +15,8 @@ same verdict. A fall counts as the worst value of every objective. An episode **
 its verdict fails or it is beyond a sweep bound.
 
 **Search.** (1) The analysis' worst points first: the corners of the box ranked by the
-sampled loop's stability robustness (:mod:`mip_mj.sampled`, cheap: no episode), and the
-global interior search's least stable robot (:mod:`mip_mj.robust_margin`). (2) A Latin
+sampled loop's stability robustness (:mod:`mip_mj.analysis.sampled_loop`, cheap: no episode), and the
+global interior search's least stable robot (:mod:`mip_mj.analysis.robust_margin`). (2) A Latin
 hypercube. (3) Generations of differential evolution (rand-to-best/1/bin) in which each
 generation works on one objective: its population is the archive's best points *under that
 objective* (every episode ever run serves every objective): three generations in four work
@@ -37,14 +37,15 @@ from typing import Any
 import numpy as np
 from scipy.stats import qmc
 
-from mip_mj import sampled
+from mip_mj.analysis import sampled_loop as sampled
+from mip_mj.analysis.robust_margin import Scaled
+from mip_mj.analysis.stability import law_of
+from mip_mj.cli.preflight import design
+from mip_mj.errors import BudgetSpentError
 from mip_mj.falsify.objectives import Space, failed, objective, objectives, space_of
-from mip_mj.preflight import design
-from mip_mj.robust_margin import Scaled
 from mip_mj.scenario import Scenario
-from mip_mj.stability import law_of
-from mip_mj.sweep import Task
 from mip_mj.sweep.statistics import margin
+from mip_mj.sweep.task import Task
 
 __all__ = ["Search", "Space", "failed", "objective", "objectives", "search", "space_of"]
 
@@ -62,10 +63,6 @@ FOCUS = 4
 ANALYSIS_SEEDS = 8
 #: Differential evolution's weight and crossover rate.
 WEIGHT, CROSSOVER = 0.7, 0.9
-
-
-class BudgetSpentError(Exception):
-    """Raised once the episode budget is spent, or a failure was found under ``stop_at_failure``."""
 
 
 @dataclass

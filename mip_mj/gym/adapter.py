@@ -1,7 +1,7 @@
 """Any registered controller as a policy of ``MipMj-v0``: observation → action.
 
 The controller is designed exactly as ``mip_mj.run`` designs it
-(:func:`mip_mj.episode.make_controller`: the scenario's nominal model and control period),
+(:func:`mip_mj.sim.episode.make_controller`: the scenario's nominal model and control period),
 so driving the environment with it reproduces ``mip_mj.run``'s episode sample for sample.
 """
 
@@ -15,8 +15,8 @@ import numpy as np
 
 from mip_mj import scenario as scenario_mod
 from mip_mj.controllers import Controller
-from mip_mj.episode import make_controller
 from mip_mj.scenario import ControllerSpec, Scenario
+from mip_mj.sim.setup import make_controller
 
 
 class ControllerPolicy:

@@ -1,6 +1,6 @@
 """``MipMj-v0``: one scenario of the testbed as a Gymnasium environment.
 
-It drives :class:`mip_mj.episode.Episode`, the loop ``python -m mip_mj.run`` uses, one
+It drives :class:`mip_mj.sim.episode.Episode`, the loop ``python -m mip_mj.run`` uses, one
 control period per step: ``reset(seed=s)`` builds the episode exactly as
 ``python -m mip_mj.run SCENARIO --seed s`` does (the robot's randomized parameters, the
 disturbances and the sensor noise all drawn from ``s``); ``step(action)`` applies the wheel
@@ -23,12 +23,13 @@ import numpy as np
 
 from mip_mj import scenario as scenario_mod
 from mip_mj.controllers.policy import OBSERVATION_NAMES, observation
-from mip_mj.episode import Episode, episode_params
 from mip_mj.gym.render import Renderer
 from mip_mj.gym.reward import RewardWeights
-from mip_mj.outcome import Outcome, evaluate
 from mip_mj.scenario import Scenario
-from mip_mj.trajectory import Trajectory
+from mip_mj.scenario.draws import episode_params
+from mip_mj.sim.episode import Episode
+from mip_mj.sim.trajectory import Trajectory
+from mip_mj.verdict.outcome import Outcome, evaluate
 
 #: Upper bound (exclusive) of the episode seeds drawn when ``reset`` gets no seed.
 SEED_BOUND = 2**32
@@ -44,7 +45,7 @@ class MipMjEnv(gym.Env):
     has ``t`` (s), the true ``state`` and the applied ``torque`` (the verdict's inputs, per
     sample); after ``reset`` the episode ``seed`` and the drawn ``params``; at the end,
     ``status``, ``reason`` and ``outcome`` (success, failures, metrics from
-    :func:`mip_mj.outcome.evaluate`). :meth:`trajectory` and :meth:`outcome` give the whole
+    :func:`mip_mj.verdict.outcome.evaluate`). :meth:`trajectory` and :meth:`outcome` give the whole
     record.
     """
 

@@ -20,7 +20,7 @@ from foxglove.messages import (
     Vector3,
 )
 
-from mip_mj.plant import WHEELS
+from mip_mj.robot.plant import WHEELS
 
 COLLISION_GROUP = 3  # collision-only geoms (the narrow tyres) are not drawn
 FLOOR_HALF = 2.0  # m, the drawn extent of the (infinite) floor plane

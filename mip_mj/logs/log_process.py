@@ -40,7 +40,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from mip_mj.trajectory import Trajectory
+from mip_mj.errors import StoppedError
+from mip_mj.sim.trajectory import Trajectory
 
 #: What a chunk carries to the writer, in this order (the Trajectory arrays its sinks read).
 FIELDS = ("t", "state", "reference", "u_cmd", "u", "disturbance", "signals", "qpos")
@@ -68,10 +69,6 @@ def available() -> bool:
         return len(os.listdir("/proc/self/task")) == 1
     except OSError:
         return False
-
-
-class StoppedError(Exception):
-    """The writer was told to stop (SIGTERM from :meth:`LogProcess.abort`)."""
 
 
 def _stop(signum: int, _frame: object) -> None:

@@ -1,6 +1,6 @@
 """The trajectory as a NumPy ``.npz`` archive: the simplest form to load in matplotlib.
 
-Arrays (named as :class:`mip_mj.trajectory.Trajectory`'s fields): ``t`` (N,) s;
+Arrays (named as :class:`mip_mj.sim.trajectory.Trajectory`'s fields): ``t`` (N,) s;
 ``state``, ``measured``, ``reference`` (N, 6) in the paper's order x, ẋ, ψ, ψ̇, φ, φ̇;
 ``u_cmd``, ``u`` (N, 2) N·m; ``disturbance`` (N, 8); ``signals`` (N, k) with names in
 ``signal_names``; ``qpos`` (N, nq). ``meta`` is a JSON string (scenario, params, run: seed and versions, status).
@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mip_mj.params import MipParams
-from mip_mj.trajectory import ARRAY_FIELDS, DISTURBANCE_NAMES, Trajectory
+from mip_mj.robot.params import MipParams
+from mip_mj.robot.state import DISTURBANCE_NAMES
+from mip_mj.sim.trajectory import ARRAY_FIELDS, Trajectory
 
 
 def write(path: Path, traj: Trajectory, meta: dict) -> None:

@@ -1,5 +1,5 @@
 """Episode recordings for the Rerun viewer (``.rrd``), streamed chunk by chunk while the
-episode runs (:class:`RerunSink`, a chunk sink of :func:`mip_mj.episode.simulate`).
+episode runs (:class:`RerunSink`, a chunk sink of :func:`mip_mj.sim.episode.simulate`).
 
 Entities: ``/world`` holds the robot in 3D, its shapes taken from the compiled model's
 visual geoms (a changed model shows changed), posed by ``/world/chassis`` and its wheel
@@ -28,9 +28,9 @@ import rerun.blueprint as rrb
 
 from mip_mj.logs import rrd_flush
 from mip_mj.logs.rerun_series import LEGEND_ROW, LEGEND_SHARE, Entity, SeriesStream, UnitView
-from mip_mj.plant import WHEELS
-from mip_mj.trajectory import Trajectory
-from mip_mj.windows import Window
+from mip_mj.robot.plant import WHEELS
+from mip_mj.scenario.windows import Window
+from mip_mj.sim.trajectory import Trajectory
 
 __all__ = ["LEGEND_ROW", "LEGEND_SHARE", "RerunSink", "UnitView", "blueprint"]
 COLLISION_GROUP = 3  # collision-only geoms (the narrow tyres) are not drawn

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mip_mj.trajectory import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES, Trajectory
+from mip_mj.robot.state import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES
+from mip_mj.sim.trajectory import Trajectory
 
 LEGEND_ROW = 0.12  # of a view's data span: the row below the data that holds the disturbance bars
 LEGEND_SHARE = 19 / 220  # a legend row's share of a plot's height (19 px rows in a ~220 px plot, 1800×1000 window)

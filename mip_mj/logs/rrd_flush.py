@@ -13,7 +13,7 @@ from pathlib import Path
 
 import rerun as rr
 
-from mip_mj.exit_codes import WriterStalledError, one_line
+from mip_mj.errors import WriterStalledError, one_line
 
 #: Seconds without growth of the file (while a flush is still pending) that count as stalled.
 STALL_S = 5.0

@@ -3,7 +3,7 @@
 Writes ``report.md`` and PNG figures: the linear model (eqs. 19–28) beside the paper's
 printed poles, the H₂ gain and closed-loop poles beside the paper's, Figs. 4–9 on the
 MuJoCo robot (and on the linear model where the paper's figure is a linear simulation), and
-Table 2 computed by :mod:`mip_mj.metrics` beside the paper's values, and the sampled-data
+Table 2 computed by :mod:`mip_mj.verdict.metrics` beside the paper's values, and the sampled-data
 comparison on the 256 corners (:mod:`mip_mj.report.sampling`; slow: ~15 min on 2 cores,
 ``--quick`` runs 4 corners). Nothing in a result is
 typed in: the paper's numbers appear only in columns labelled "paper".
@@ -15,7 +15,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from mip_mj.exit_codes import Exit, command
+from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.report.markdown import Section
 from mip_mj.report.model import h2_gain, linear_model, mujoco_fidelity
 from mip_mj.report.responses import disturbance_rejection, parameter_variation, table2, tracking_responses
@@ -45,7 +45,7 @@ def build(out: Path, quick: bool = False) -> dict[str, Any]:
 @command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.report") -> int:
     """The command line: ``--out DIR`` (default ``report/``), ``--quick``; exit codes as every
-    command's (:mod:`mip_mj.exit_codes`)."""
+    command's (:mod:`mip_mj.cli.exit_codes`)."""
     p = argparse.ArgumentParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="report", help="output folder (default: report/)")

@@ -13,8 +13,8 @@ import numpy as np
 
 from mip_mj.plotting import letter, pyplot, robust_ylim, save, shade
 from mip_mj.report.runs import LinearRun
-from mip_mj.trajectory import Trajectory
-from mip_mj.windows import Window
+from mip_mj.scenario.windows import Window
+from mip_mj.sim.trajectory import Trajectory
 
 #: The paper state [x, ẋ, ψ, ψ̇, φ, φ̇] (eq. 13) as drawn: label, factor from SI, smallest half range.
 DEG = float(np.degrees(1.0))

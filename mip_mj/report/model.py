@@ -9,11 +9,11 @@ import numpy as np
 
 from mip_mj import controllers
 from mip_mj.controllers.h2 import PAPER_Q, PAPER_R, H2StateFeedback
-from mip_mj.fidelity import growth_rate, pulse_response
-from mip_mj.linear import coefficients, open_loop_poles, state_space
-from mip_mj.paper import PAPER_K, PAPER_POLES, PAPER_UNSTABLE_POLE
-from mip_mj.params import NOMINAL
 from mip_mj.report.markdown import Section, fmt_pole, md_table
+from mip_mj.robot.fidelity import growth_rate, pulse_response
+from mip_mj.robot.linear import coefficients, open_loop_poles, state_space
+from mip_mj.robot.paper import PAPER_K, PAPER_POLES, PAPER_UNSTABLE_POLE
+from mip_mj.robot.params import NOMINAL
 
 
 def nominal_h2() -> H2StateFeedback:

@@ -8,19 +8,19 @@ from pathlib import Path
 
 import numpy as np
 
-from mip_mj.episode import simulate
-from mip_mj.linear import coefficients, state_space
-from mip_mj.outcome import evaluate
-from mip_mj.paper import PAPER_TABLE2
-from mip_mj.params import NOMINAL, TABLE1
 from mip_mj.report.figures import control_figure, overlay_figure, states_figure
 from mip_mj.report.markdown import Section, md_table
 from mip_mj.report.model import nominal_h2
 from mip_mj.report.runs import controller_overrides, duration_overrides, linear_run
+from mip_mj.robot.linear import coefficients, state_space
+from mip_mj.robot.paper import PAPER_TABLE2
+from mip_mj.robot.params import NOMINAL, TABLE1
 from mip_mj.scenario import load
-from mip_mj.summary import fmt
-from mip_mj.trajectory import Trajectory
-from mip_mj.windows import disturbance_windows
+from mip_mj.scenario.windows import disturbance_windows
+from mip_mj.sim.episode import simulate
+from mip_mj.sim.trajectory import Trajectory
+from mip_mj.verdict.outcome import evaluate
+from mip_mj.verdict.summary import fmt
 
 #: Table 2's rows (controller registry name, label) and columns (metric key, header).
 TABLE2_ROWS = (("ibsmc", "Integral SMC, pole-placed surface (paper: IBSMC)"), ("optimal_smc", "Optimal SMC"),
@@ -183,9 +183,9 @@ def table2(quick: bool) -> Section:
     order, kept = ordering(table, labels, "h2smc_paper")
     order_default, kept_default = ordering(table, labels, "h2smc")
     lines = ["## Table 2", "", "Each cell: computed here (the paper's value). Tracking scenario as for Figs. 4–7, run "
-             f"{seconds} s for every row; metrics as defined in `mip_mj/metrics.py` (2 % settling band, 10–90 % "
-             "rise time; the pendulum's rise time is to its first peak). The paper's IBSMC row is compared with an "
-             "integral SMC on a pole-placed surface (`ibsmc`; not a backstepping design).", "",
+             f"{seconds} s for every row; metrics as defined in `mip_mj/verdict/metrics.py` (2 % settling band, "
+             "10–90 % rise time; the pendulum's rise time is to its first peak). The paper's IBSMC row is compared "
+             "with an integral SMC on a pole-placed surface (`ibsmc`; not a backstepping design).", "",
              md_table(["controller", *[k for _, k in TABLE2_KEYS], "φ deviation [deg]"], rows), "",
              f"SMC alone (Section IV text; the paper gives settling times only), {seconds} s run: position t_s "
              f"{fmt(sm['position_settling_time'])} s (paper {paper_smc['position_settling_time']:g} s), "

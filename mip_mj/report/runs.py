@@ -7,10 +7,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mip_mj.episode import make_controller, reference_table
-from mip_mj.linear import simulate_linear, state_space
-from mip_mj.plant import STATE_NAMES
+from mip_mj.robot.linear import simulate_linear, state_space
+from mip_mj.robot.state import STATE_NAMES
 from mip_mj.scenario import Scenario
+from mip_mj.sim.setup import make_controller, reference_table
 
 
 class LinearRun(NamedTuple):

@@ -1,5 +1,5 @@
 """The sampled-data section: on the 256 corners of ±25 % under the 1 N·m matched pulse,
-what the analysis (:mod:`mip_mj.sampled`) predicts and what the MuJoCo robot does, for the
+what the analysis (:mod:`mip_mj.analysis.sampled_loop`) predicts and what the MuJoCo robot does, for the
 paper's δ = 1e-3 at 1 kHz, the sampling-aware δ, the discrete design and the paper's δ at 2 kHz
 (H₂ alone beside them). Excursion in m, chattering in N·m/s, after the pulse's start."""
 
@@ -12,16 +12,17 @@ from typing import Literal
 
 import numpy as np
 
-from mip_mj.episode import make_controller, simulate
-from mip_mj.metrics import total_variation_rate
-from mip_mj.oscillation import detect
-from mip_mj.outcome import event_time
+from mip_mj.analysis.sampled_loop import Analysis, analyse_law, box
 from mip_mj.report.markdown import Section, md_table
 from mip_mj.report.runs import controller_overrides
-from mip_mj.requirements import quiet_from
-from mip_mj.sampled import Analysis, analyse_law, box
 from mip_mj.scenario import Scenario, load
+from mip_mj.sim.episode import simulate
+from mip_mj.sim.setup import make_controller
 from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
+from mip_mj.verdict.metrics import total_variation_rate
+from mip_mj.verdict.oscillation import detect
+from mip_mj.verdict.outcome import event_time
+from mip_mj.verdict.requirements import quiet_from
 
 #: (key, label, scenario overrides of robustness.yaml)
 DESIGNS = (
@@ -58,7 +59,7 @@ def run_corner(sc: Scenario, index: int) -> CornerRun:
     after = tr.t >= sc.disturbances[0].start
     tv = total_variation_rate(tr.t[after], tr.u[after])
     exc = float(np.abs(tr.state[after, 0] - tr.reference[after, 0]).max()) if after.any() else float("nan")
-    # observed in the torque signal alone (never the analysis): mip_mj.oscillation on the tail
+    # observed in the torque signal alone (never the analysis): mip_mj.verdict.oscillation on the tail
     osc = detect(tr.t, tr.u, event_time(ep), np.zeros(2), quiet_from(ep))
     cycle = osc.amplitude > (ep.success.max_oscillation or 0.0)
     observed: Observed = "fall" if tr.status != "ok" else ("limit cycle" if cycle else "holds")
@@ -114,7 +115,7 @@ def sampling_section(quick: bool, workers: int = 2) -> Section:
              ", each exactly as `python -m mip_mj.sweep robustness --set sweep.method=corners -n 256` runs it. "
              "*Predicted*: the ZOH-sampled small-signal loop's spectral radius ρ ≥ 1 (`python -m mip_mj.analyze`). "
              "*Observed* on MuJoCo, in the torque signal alone: fall; limit cycle = stays up with a torque "
-             "oscillation on the tail above `success.max_oscillation` (`mip_mj.oscillation`); holds. "
+             "oscillation on the tail above `success.max_oscillation` (`mip_mj.verdict.oscillation`); holds. "
              "Agreement: predicted failing ⇔ fall or limit cycle. Excursion: "
              "max |x − x_ref| from the pulse's start, over the corners that hold.", "",
              md_table(["design", "predicted ρ ≥ 1", "falls", "limit cycles", "holds", "agree",

@@ -1,5 +1,6 @@
 """Scenarios: the schema (:mod:`.schema`) and reading files into it (:mod:`.loading`)."""
 
+from mip_mj.errors import ScenarioError
 from mip_mj.scenario.loading import (
     ListShipped,
     apply_override,
@@ -23,7 +24,6 @@ from mip_mj.scenario.schema import (
     Reference,
     Robot,
     Scenario,
-    ScenarioError,
     SensorNoise,
     Sim,
     Step,

@@ -15,8 +15,9 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from mip_mj import shipped
-from mip_mj.scenario.schema import MAX_YAML_BYTES, MAX_YAML_NODES, ControllerSpec, Scenario, ScenarioError
+from mip_mj.errors import ScenarioError
+from mip_mj.scenario import shipped
+from mip_mj.scenario.schema import MAX_YAML_BYTES, MAX_YAML_NODES, ControllerSpec, Scenario
 
 _BoundedLoader = yaml.SafeLoader  # no tags that build Python objects
 _FLOAT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")

@@ -12,8 +12,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from mip_mj.params import TABLE1, MipParams
-from mip_mj.trajectory import STATE_NAMES
+from mip_mj.robot.params import TABLE1, MipParams
+from mip_mj.robot.state import STATE_NAMES
 
 PARAM_NAMES = (*TABLE1, "g", "I_y")
 MAX_YAML_BYTES = 1_000_000
@@ -21,10 +21,6 @@ MAX_YAML_NODES = 20_000  # bounds alias expansion ("billion laughs")
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
-
-
-class ScenarioError(Exception):
-    """A scenario that cannot be run; ``str()`` is the user-facing message."""
 
 
 class _Strict(BaseModel):
@@ -152,14 +148,14 @@ class SensorNoise(_Strict):
 
 
 class Success(_Strict):
-    """The episode's requirements (:mod:`mip_mj.outcome`: each gets a signed robustness value;
+    """The episode's requirements (:mod:`mip_mj.verdict.outcome`: each gets a signed robustness value;
     None leaves one out). The tail is the last half of the response window (event → end)."""
 
     max_abs_phi: PositiveFloat = 0.35  # rad, never exceeded (whole episode)
     max_final_position_error: PositiveFloat | None = 0.05  # m, |x - x_ref| at the end
     max_settling_time: PositiveFloat | None = None  # s, position and pendulum
     fall_angle: PositiveFloat = 1.0  # rad: |φ| beyond this ends the episode as a fall
-    # N·m: the amplitude of a limit cycle of the applied torques over the tail (mip_mj.oscillation:
+    # N·m: the amplitude of a limit cycle of the applied torques over the tail (mip_mj.verdict.oscillation:
     # coherent above the noise floor and not decaying). Measured (README "Verdicts"): holding
     # robots, noise-free or with sensor noise up to 0.05 rad/s on φ̇, 0; sampled-data limit
     # cycles 0.026-0.28 N·m. None: no limit.
@@ -167,7 +163,7 @@ class Success(_Strict):
     # rad: |ψ − ψ_ref| (wrapped) over the tail; a robot that turns away or spins fails.
     max_heading_error: PositiveFloat | None = 0.1
     # the robot's own sampled small-signal loop (its parameter set, the controller's law, the
-    # control period and delay: mip_mj.stability) must be asymptotically stable: an unstable
+    # control period and delay: mip_mj.analysis.stability) must be asymptotically stable: an unstable
     # loop fails even where nothing excited it. Controllers without a small-signal law skip it.
     sampled_stability: bool = True
 
@@ -192,7 +188,7 @@ class Sweep(_Strict):
     max_p95_abs_phi_deg: PositiveFloat | None = None
     max_p95_settling_time: PositiveFloat | None = None
     max_p95_chattering: PositiveFloat | None = None  # N·m/s, p95 of the episodes' chattering
-    min_margin: float | None = None  # the smallest episode margin (mip_mj.outcome) must reach this
+    min_margin: float | None = None  # the smallest episode margin (mip_mj.verdict.outcome) must reach this
     keep_worst: Annotated[int, Field(ge=0)] = 3
 
 

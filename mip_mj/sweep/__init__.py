@@ -12,19 +12,18 @@ One module a job:
 ``command``     the command: arguments, progress, orchestration, summary text, worst-episode logs
 """
 
-from mip_mj.sweep.command import Plan, log_worst, main, parse_args, summary_text
-from mip_mj.sweep.designs import Factors, design, episode_scenario, episode_seeds
-from mip_mj.sweep.executors import run_local, run_ray
-from mip_mj.sweep.figures import write_figures
-from mip_mj.sweep.progress import Progress
-from mip_mj.sweep.results import COLUMNS, METRIC_KEYS, prepare_out, write_csv
-from mip_mj.sweep.standalone import scenario_yaml, standalone_scenario, write_scenario
-from mip_mj.sweep.statistics import margin, percentile, settle, summarize, worst
-from mip_mj.sweep.task import Task, run_episode
+from mip_mj import lazy_exports
 
-__all__ = [
-    "COLUMNS", "METRIC_KEYS", "Factors", "Plan", "Progress", "Task", "design", "episode_scenario", "episode_seeds",
-    "log_worst", "main", "margin", "parse_args", "percentile", "prepare_out", "run_episode", "run_local", "run_ray",
-    "scenario_yaml", "settle", "standalone_scenario", "summarize", "summary_text", "worst", "write_csv",
-    "write_figures", "write_scenario",
-]
+# Each name is imported from its module when first used: importing one part of the package
+# (its designs, its statistics) loads nothing else.
+__getattr__, __dir__ = lazy_exports(__name__, {
+    "command": ("Plan", "log_worst", "main", "parse_args", "summary_text",),
+    "designs": ("Factors", "design", "episode_scenario", "episode_seeds",),
+    "executors": ("run_local", "run_ray",),
+    "figures": ("write_figures",),
+    "progress": ("Progress",),
+    "results": ("COLUMNS", "METRIC_KEYS", "prepare_out", "write_csv",),
+    "standalone": ("scenario_yaml", "standalone_scenario", "write_scenario",),
+    "statistics": ("margin", "percentile", "settle", "summarize", "worst",),
+    "task": ("Task", "run_episode",),
+})

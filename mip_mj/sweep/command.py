@@ -28,12 +28,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from mip_mj import options, preflight
 from mip_mj import scenario as scenario_mod
-from mip_mj.exit_codes import Exit, command
-from mip_mj.logged_episode import run_logged
-from mip_mj.params import TABLE1
-from mip_mj.scenario import Scenario, ScenarioError, Sweep
+from mip_mj.cli import options, preflight
+from mip_mj.cli.exit_codes import Exit, command
+from mip_mj.errors import ScenarioError
+from mip_mj.logs.recording import run_logged
+from mip_mj.robot.params import TABLE1
+from mip_mj.scenario import Scenario, Sweep
 from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
 from mip_mj.sweep.executors import run_local, run_ray
 from mip_mj.sweep.figures import write_figures

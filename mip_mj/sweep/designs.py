@@ -13,9 +13,9 @@ import itertools
 import numpy as np
 from scipy.stats import qmc
 
-from mip_mj.episode import episode_params
-from mip_mj.params import MipParams
+from mip_mj.robot.params import MipParams
 from mip_mj.scenario import Randomize, Scenario, Sweep, with_values
+from mip_mj.scenario.draws import episode_params
 
 #: Per episode: the factors (×nominal) of the varied parameters, or None (``uniform``); a worst-case
 #: search's candidates also carry scenario values by their dotted ``--set`` keys (``initial.phi``).

@@ -12,7 +12,8 @@ from collections.abc import Iterator
 from typing import Any
 
 from mip_mj import controllers
-from mip_mj.scenario import Scenario, ScenarioError
+from mip_mj.errors import ScenarioError
+from mip_mj.scenario import Scenario
 from mip_mj.sweep.pool import run_pool
 from mip_mj.sweep.task import Task, failure_row, run_episode
 

@@ -15,7 +15,7 @@ from mip_mj.plotting import DPI, letter, pyplot
 from mip_mj.scenario import Sweep
 from mip_mj.sweep.statistics import settle
 
-#: Units of the Table 1 parameters a sweep varies (SI, as in mip_mj.params).
+#: Units of the Table 1 parameters a sweep varies (SI, as in mip_mj.robot.params).
 PARAM_UNITS = {"M_b": "kg", "M_w": "kg", "h": "m", "R": "m", "l": "m", "I_x": "kg·m²", "I_z": "kg·m²",
                "I_a": "kg·m²", "I_y": "kg·m²", "g": "m/s²"}
 

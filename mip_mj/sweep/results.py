@@ -21,14 +21,14 @@ from typing import IO, Any
 
 import numpy as np
 
-from mip_mj.metrics import response_metrics
-from mip_mj.outcome import REQUIREMENTS, VERDICT_METRICS
-from mip_mj.output import write_atomic
-from mip_mj.params import TABLE1
-from mip_mj.scenario import ScenarioError
+from mip_mj.errors import ScenarioError
+from mip_mj.logs.files import write_atomic
+from mip_mj.robot.params import TABLE1
+from mip_mj.verdict.metrics import response_metrics
+from mip_mj.verdict.outcome import REQUIREMENTS, VERDICT_METRICS
 
 METRIC_KEYS = tuple(response_metrics(np.array([0.0, 1.0]), np.zeros(2), np.zeros(2), np.zeros((2, 2)), 0.0, 0.0))
-#: ``margin``: the episode's robustness margin (:mod:`mip_mj.outcome`), after its verdict; then the
+#: ``margin``: the episode's robustness margin (:mod:`mip_mj.verdict.outcome`), after its verdict; then the
 #: metrics, the verdict's own (oscillation, heading, the sampled loop's radii), one robustness
 #: value per requirement (empty where it was not evaluated) and the controller's parameters (JSON,
 #: defaults included).

@@ -16,8 +16,8 @@ from typing import Any
 
 import yaml
 
-from mip_mj.output import write_atomic
-from mip_mj.params import MipParams
+from mip_mj.logs.files import write_atomic
+from mip_mj.robot.params import MipParams
 from mip_mj.scenario import Scenario, Sweep
 from mip_mj.sweep.designs import Factors, episode_scenario
 

@@ -1,5 +1,5 @@
 """Sweep statistics: percentiles, settling time, the verdict against the thresholds, and
-which episodes were worst (smallest robustness margin, :mod:`mip_mj.outcome`). Angles in
+which episodes were worst (smallest robustness margin, :mod:`mip_mj.verdict.outcome`). Angles in
 degrees, times in seconds, chattering in N·m/s; an episode that never settles has a settling
 time of None, counted as +inf.
 
@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from mip_mj.outcome import REQUIREMENTS
-from mip_mj.params import TABLE1
+from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import Sweep
+from mip_mj.verdict.outcome import REQUIREMENTS
 
 #: The keys of each worst episode in summary.json.
 WORST_KEYS = ("index", "seed", *TABLE1, "success", "margin", "reason", "max_abs_phi_deg", "chattering")
@@ -75,7 +75,7 @@ def summarize(rows: list[dict[str, Any]], sweep: Sweep, n: int) -> dict[str, Any
         "limit_cycles": sum(1 for r in rows if r["status"] == "ok" and "limit cycle" in (r.get("reason") or "")),
         "falls": sum(1 for r in rows if r["status"] in ("fallen", "diverged")),
         "min_margin": min_margin,
-        # per requirement (mip_mj.outcome): the episodes whose robustness value is negative
+        # per requirement (mip_mj.verdict.outcome): the episodes whose robustness value is negative
         "failed_requirements": failed_requirements(rows),
         "worst": [{k: r.get(k) for k in WORST_KEYS} for r in worst(rows, sweep.keep_worst)],
         "mean_episode_wall_s": float(np.mean(wall)) if wall else None,

@@ -2,8 +2,8 @@
 
 A row is a flat dict, as written to ``episodes.jsonl`` and ``results.csv``: ``index``, ``seed``,
 the parameter set (SI units, Table 1's names), ``success``, ``status``, ``reason``, ``margin``
-(:mod:`mip_mj.outcome`; an episode that raised: ``ERROR_MARGIN``), the response metrics
-(``mip_mj.metrics``) and ``wall_s`` (the episode's wall-clock cost, s: its set-up and its
+(:mod:`mip_mj.verdict.outcome`; an episode that raised: ``ERROR_MARGIN``), the response metrics
+(``mip_mj.verdict.metrics``) and ``wall_s`` (the episode's wall-clock cost, s: its set-up and its
 run). A task is a pure function of the scenario and its (index, seed, factors), so any
 executor, and any batch it runs in, gives the same rows.
 """
@@ -16,13 +16,14 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
+from mip_mj.analysis.stability import law_of
 from mip_mj.controllers import Controller, effective_params
-from mip_mj.episode import DataCache, Episode, make_controller, run
-from mip_mj.outcome import ERROR_MARGIN, evaluate
-from mip_mj.params import TABLE1, MipParams
+from mip_mj.robot.params import TABLE1, MipParams
 from mip_mj.scenario import Scenario, Sweep
-from mip_mj.stability import law_of
+from mip_mj.sim.episode import Episode, run
+from mip_mj.sim.setup import DataCache, make_controller
 from mip_mj.sweep.designs import Factors, episode_scenario
+from mip_mj.verdict.outcome import ERROR_MARGIN, evaluate
 
 #: (episode index, episode seed, design factors or None).
 Task = tuple[int, int, Factors]
@@ -40,7 +41,7 @@ _DATA = DataCache(keep=BATCH)
 
 
 def designed(ep: Scenario) -> Controller:
-    """The scenario's controller (:func:`mip_mj.episode.make_controller`), designed once per
+    """The scenario's controller (:func:`mip_mj.sim.episode.make_controller`), designed once per
     process for all the episodes of a sweep: its design depends only on the controller spec,
     the control period and the nominal (design) parameters, never on an episode's draw. Only
     a built-in compiled law is kept: its whole episode state is what ``reset()`` clears

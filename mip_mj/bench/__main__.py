@@ -1,0 +1,5 @@
+import sys
+
+from mip_mj.bench.command import main
+
+sys.exit(main())

@@ -1,0 +1,101 @@
+"""Every command's exit codes, and the wrapper that turns what went wrong into one of them.
+
+0 success; 1 the criteria failed (a verdict); 2 bad input (nothing ran, nothing written);
+3 the run itself failed (a controller raised, MuJoCo refused to go on, the disk is full, ...);
+130 interrupted (Ctrl-C or SIGTERM; what ran is kept). One line on stderr, no traceback
+(``--debug`` shows it). Commands use :func:`command` on their ``main(argv, prog)``.
+"""
+
+from __future__ import annotations
+
+import errno
+import functools
+import os
+import signal
+import sys
+import traceback
+from collections.abc import Callable
+from enum import IntEnum
+
+import mujoco
+
+from mip_mj.errors import BadInputError, Interrupted, RunFailedError, WriterStalledError, one_line
+
+
+class Exit(IntEnum):
+    OK = 0
+    CRITERIA_FAILED = 1
+    BAD_INPUT = 2
+    RUN_FAILED = 3
+    INTERRUPTED = 130
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise Interrupted(f"signal {signal.Signals(signum).name}")
+
+
+def _message(e: BaseException) -> tuple[Exit, str]:
+    if isinstance(e, BadInputError):
+        return Exit.BAD_INPUT, f"error: {e}"
+    if isinstance(e, KeyboardInterrupt):
+        return Exit.INTERRUPTED, "interrupted"
+    if isinstance(e, RunFailedError):
+        return Exit.RUN_FAILED, f"error: {e}"
+    if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT):
+        return Exit.RUN_FAILED, f"error: disk full: {one_line(e)}"
+    if isinstance(e, MemoryError):
+        return Exit.RUN_FAILED, "error: out of memory (see --max-memory)"
+    return Exit.RUN_FAILED, f"error: {type(e).__name__}: {one_line(e)} (--debug shows the traceback)"
+
+
+def _stalled(e: BaseException | None) -> bool:
+    while e is not None:
+        if isinstance(e, WriterStalledError):
+            return True
+        e = e.__cause__ or e.__context__
+    return False
+
+
+def _no_mujoco_log_file() -> None:
+    """MuJoCo appends its warnings to ``MUJOCO_LOG.TXT`` in the current folder (a rejected model
+    would leave one behind: bad input writes nothing); they still go to the console."""
+    config = mujoco.MjLogConfig.get()
+    config.logto_file = False
+    mujoco.MjLogConfig.set(config)
+
+
+def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
+    """Wrap ``main(argv) -> int``: strips ``--debug`` from argv, makes SIGTERM an interrupt,
+    keeps MuJoCo from writing ``MUJOCO_LOG.TXT``, and maps BadInputError → 2, RunFailedError /
+    disk full / any other exception → 3, Ctrl-C / SIGTERM → 130, each as one line on stderr."""
+
+    @functools.wraps(main)
+    def wrapped(argv: list[str] | None = None, prog: str | None = None) -> int:
+        argv = list(sys.argv[1:] if argv is None else argv)
+        debug = "--debug" in argv
+        argv = [a for a in argv if a != "--debug"]
+        _no_mujoco_log_file()
+        previous = None
+        try:
+            previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        except ValueError:  # not the main thread: leave signals alone
+            pass
+        try:
+            return int(main(argv) if prog is None else main(argv, prog=prog))
+        except SystemExit:
+            raise
+        except BaseException as e:
+            code, text = _message(e)
+            if debug:
+                traceback.print_exc()
+            print(text, file=sys.stderr)
+            if _stalled(e):
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(int(code))
+            return int(code)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+
+    return wrapped

@@ -1,0 +1,178 @@
+"""One episode with its log files: the MCAP and the Rerun recording streamed while it runs,
+then the optional .npz trajectory and the .json summary, each written under a temporary
+name and renamed when complete, never over an existing file. Without the .npz the episode
+is streamed (:func:`mip_mj.sim.episode.simulate` ``stream``): its memory stays bounded."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import signal
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import mujoco
+
+import mip_mj
+from mip_mj.analysis.stability import law_of
+from mip_mj.controllers import Controller, effective_params
+from mip_mj.logs import log_process, npz
+from mip_mj.logs import mcap as mcap_log
+from mip_mj.logs.files import release, unique_stem, write_atomic
+from mip_mj.robot.params import MipParams
+from mip_mj.scenario import Scenario
+from mip_mj.scenario.draws import episode_params
+from mip_mj.scenario.windows import disturbance_windows
+from mip_mj.sim.episode import ChunkSink, simulate
+from mip_mj.sim.setup import make_controller
+from mip_mj.sim.trajectory import Trajectory
+from mip_mj.verdict.outcome import Outcome, evaluate
+from mip_mj.verdict.summary import as_json
+
+
+@contextlib.contextmanager
+def stops_deferred() -> Iterator[list[int]]:
+    """Ctrl-C and SIGTERM held while the block runs: the list yielded holds the signals that
+    arrived (the caller raises them when its work is whole). Outside the main thread, where
+    signals are not delivered, it holds nothing."""
+    caught: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield caught
+        return
+    previous = {s: signal.signal(s, lambda signum, _frame: caught.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield caught
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _stopped(caught: list[int]) -> None:
+    if caught:
+        raise KeyboardInterrupt(signal.Signals(caught[0]).name)
+
+
+class Uninterrupted:
+    """A chunk sink whose calls Ctrl-C and SIGTERM do not cut: a signal arriving while a chunk
+    is written is raised (as KeyboardInterrupt) once the chunk is complete."""
+
+    def __init__(self, sink: ChunkSink) -> None:
+        self.sink = sink
+
+    def __call__(self, chunk: Trajectory) -> None:
+        with stops_deferred() as caught:
+            self.sink(chunk)
+        _stopped(caught)
+
+
+def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: MipParams | None = None,
+               controller: Controller | None = None) -> tuple[Trajectory, Outcome, dict]:
+    """Run the episode (``params``: a given parameter set, else the scenario's draw;
+    ``controller``: one already built from the scenario, else built here), streaming the
+    MCAP and the .rrd while it runs; then write the .npz trajectory and the .json summary.
+    Every file is written under a temporary name and renamed when complete; nothing existing
+    is overwritten. The trajectory returned is whole with ``logging.npz``, else only what the
+    verdict needs (:meth:`Trajectory.kept`)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if mcap else ())
+                + ((".rrd",) if rerun else ()))
+    stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
+    try:
+        return _write(sc, {s: stem.with_name(stem.name + s) for s in suffixes}, params, controller)
+    finally:
+        release(stem)
+
+
+class Logs:
+    """An episode's log sinks, the MCAP and the Rerun recording (either may be absent), fed
+    alike: opened with the model, each chunk to each, closed or aborted together."""
+
+    def __init__(self, mcap: mcap_log.McapSink | None, rrd: Any = None) -> None:
+        self.mcap, self.rrd = mcap, rrd
+        self.sinks = [s for s in (mcap, rrd) if s is not None]
+
+    def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
+        for s in self.sinks:
+            s.open(model, traj)
+
+    def __call__(self, chunk: Trajectory) -> None:
+        for s in self.sinks:
+            s(chunk)
+
+    def close(self, result: dict[str, Any]) -> None:
+        """Finish both files (``result``: the MCAP's last metadata record) and move them into place."""
+        if self.mcap is not None:
+            self.mcap.close(result)
+        if self.rrd is not None:
+            self.rrd.close()
+
+    def orphaned(self) -> None:
+        """The run's process died (a log writer process goes on): the MCAP stays the unfinished,
+        recoverable ``.part`` a killed run leaves, every chunk flushed; the recording is finished."""
+        if self.rrd is not None:
+            self.rrd.close()
+
+    def abort(self) -> None:
+        """Abort every sink, even when one of them raises (the first error is raised after)."""
+        errors = []
+        for s in self.sinks:
+            try:
+                s.abort()
+            except BaseException as e:
+                errors.append(e)
+        if errors:
+            raise errors[0]
+
+
+def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
+           controller: Controller | None) -> tuple[Trajectory, Outcome, dict]:
+    """The episode into ``files`` (suffix → path). Ctrl-C ends the episode (status
+    ``interrupted``) and the logs of what ran are still written; any error while writing
+    removes the unfinished files and is raised."""
+    pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
+    controller = make_controller(sc) if controller is None else controller
+    params = episode_params(sc, sc.seed) if params is None else params
+    meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
+            "controller_params": effective_params(sc.controller.name, sc.controller.params),
+            "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
+                    "source": sc.source}}
+    mcap = (mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every,
+                              compression=sc.logging.mcap_compression) if ".mcap" in files else None)
+    windows = disturbance_windows(sc.disturbances, sc.sim.duration)
+
+    def make_logs() -> Logs:
+        rrd = None
+        if ".rrd" in files:
+            from mip_mj.logs.rerun import RerunSink  # here: in a log writer, after its fork
+
+            rrd = RerunSink(files[".rrd"], pose_every, windows)
+        return Logs(mcap, rrd)
+
+    logged = [f for suffix, f in files.items() if suffix in (".mcap", ".rrd")]
+    logs = None
+    if logged:  # written by a second process, off the loop's core, where it can run
+        logs = log_process.LogProcess(make_logs, logged) if log_process.available() else make_logs()
+    try:
+        traj = simulate(sc, params, sink=Uninterrupted(logs) if logs else None,
+                        on_model=logs.open if logs else None, controller=controller,
+                        keep_on_interrupt=True, stream=".npz" not in files)
+        # the episode is over: a stop while the logs close (the writer finishing, the recording
+        # flushed: up to a second or so for a long run) waits until every file is written
+        with stops_deferred() as stops:
+            if logs:
+                logs.close({"result": {"status": traj.status, "reason": traj.reason, "samples": traj.n}})
+    except BaseException:
+        if logs:
+            logs.abort()
+        raise
+    outcome = evaluate(sc, traj, law_of(controller))
+    record = as_json(sc, traj, outcome, [str(f) for f in files.values()])
+    if ".npz" in files:
+        npz_meta = {**meta, "status": traj.status, "reason": traj.reason}
+        write_atomic(files[".npz"], lambda p: npz.write(p, traj, npz_meta))
+    write_atomic(files[".json"], lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))
+    _stopped(stops)  # a stop that came while the logs closed: now, with every file whole
+    return traj, outcome, record

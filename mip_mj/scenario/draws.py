@@ -1,0 +1,33 @@
+"""An episode's random draws: the independent streams spawned from its seed, and the parameter
+set it runs on (the scenario's, randomized when asked)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mip_mj.robot.params import MipParams
+from mip_mj.scenario.schema import Scenario
+
+
+@dataclass(frozen=True)
+class Seeds:
+    """The independent random streams of one episode, all spawned from one seed."""
+
+    params: np.random.SeedSequence
+    sensor: np.random.SeedSequence
+    disturbance: np.random.SeedSequence
+
+    @classmethod
+    def from_seed(cls, seed: int) -> Seeds:
+        return cls(*np.random.SeedSequence(seed).spawn(3))
+
+
+def episode_params(scenario: Scenario, seed: int) -> MipParams:
+    """The parameter set an episode runs with: the scenario's, randomized when asked."""
+    base = scenario.base_params()
+    rnd = scenario.robot.randomize
+    if rnd is None:
+        return base
+    return base.randomized(Seeds.from_seed(seed).params, rnd.fraction, rnd.names)

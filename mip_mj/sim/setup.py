@@ -1,0 +1,58 @@
+"""What an episode is built from, besides its loop and its draws: the MjData it reuses, the
+reference table and the controller designed for it."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from mip_mj import controllers
+from mip_mj.robot.linear import state_space
+from mip_mj.scenario import Scenario
+
+
+class DataCache:
+    """The MjData kept between the episodes of a process that runs them in batches (a sweep
+    worker sets up a batch of episodes, then runs them one after another: each takes one
+    here and gives it back when it ends). ``mujoco.MjData(model)`` costs ~0.5 ms in the
+    bindings, whatever the model; a model of the same structure (MuJoCo's ``signature``: a
+    draw changes values, never sizes) takes a kept one, reset by ``mj_resetData`` to the
+    state a new one starts in (the same samples bit for bit: tests/test_sweep_reuse.py).
+    Keeps at most ``keep`` (one batch's worth)."""
+
+    def __init__(self, keep: int = 16) -> None:
+        self.kept: list[mujoco.MjData] = []
+        self.keep = keep
+
+    def take(self, model: mujoco.MjModel) -> mujoco.MjData:
+        """An MjData for ``model`` in its initial state, now the caller's until :meth:`give`."""
+        for i, data in enumerate(self.kept):
+            if data.signature == model.signature:
+                del self.kept[i]
+                mujoco.mj_resetData(model, data)
+                return data
+        return mujoco.MjData(model)
+
+    def give(self, data: mujoco.MjData) -> None:
+        """Keep ``data`` for a later episode (its caller is done with it)."""
+        if len(self.kept) < self.keep and all(d is not data for d in self.kept):
+            self.kept.append(data)
+
+
+def reference_table(scenario: Scenario, t: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """The reference state at times ``t`` (N,) into ``out`` (N, 6): position and heading
+    steps, zero rates and tilt."""
+    ref = scenario.reference
+    out[:] = 0.0
+    out[:, 0] = np.where(t >= ref.x.start, ref.x.value, 0.0)
+    out[:, 2] = np.where(t >= ref.psi.start, ref.psi.value, 0.0)
+    return out
+
+
+def make_controller(scenario: Scenario) -> controllers.Controller:
+    """The scenario's controller, designed on the linear model of ``controller.design``, else
+    of the *nominal* robot (the scenario's parameters before randomization: a controller
+    never knows the draw)."""
+    A, B = state_space(scenario.design_params())
+    spec = scenario.controller
+    return controllers.make(spec.name, A, B, scenario.sim.control_period, **spec.params)

@@ -1,0 +1,120 @@
+"""One episode's record: plain numpy arrays sampled at every control step, and the names
+of their columns (defined here once; the loop, the metrics, the MCAP and Rerun writers, the
+replay and the disturbances all use these).
+
+Units SI; the state is the paper's ``[x, ẋ, ψ, ψ̇, φ, φ̇]`` (eq. 13); torques in N·m
+(T1 the right wheel); ``disturbance`` columns are :data:`DISTURBANCE_NAMES` (the matched
+wheel torques, then the body torque and force, world frame).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from mip_mj.robot.params import NOMINAL, MipParams
+from mip_mj.robot.state import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES
+
+if TYPE_CHECKING:
+    import mujoco
+
+def control_names(signal_names: tuple[str, ...]) -> tuple[str, ...]:
+    """The columns of a logged control message: applied, commanded, then the controller's signals."""
+    return (*TORQUE_NAMES, *COMMAND_NAMES, *signal_names)
+
+
+@dataclass
+class Trajectory:
+    """Sampled at every control step k (time ``t[k]``); ``n`` samples are valid."""
+
+    t: np.ndarray  # (N,) s, simulation time
+    state: np.ndarray  # (N, 6) true paper state, STATE_NAMES
+    measured: np.ndarray  # (N, 6) what the controller saw (state + sensor noise)
+    reference: np.ndarray  # (N, 6) reference state
+    u_cmd: np.ndarray  # (N, 2) controller output [T1, T2], N·m
+    u: np.ndarray  # (N, 2) applied after saturation, held until the next sample
+    disturbance: np.ndarray  # (N, 8) applied at the sample, DISTURBANCE_NAMES
+    signals: np.ndarray  # (N, k) controller internals, signal_names
+    qpos: np.ndarray  # (N, nq) MuJoCo generalized positions (for 3D poses)
+    signal_names: tuple[str, ...]
+    status: str = "ok"  # "ok" | "fallen" | "diverged" | "error" | "interrupted" (| "truncated": recovered log)
+    reason: str = ""
+    n: int = 0  # number of valid samples
+    seed: int = 0  # the episode seed every random draw came from
+    params: MipParams = NOMINAL  # the robot's parameter set (what it ran on)
+    controller: str = ""  # the controller's registry name
+    model: mujoco.MjModel | None = field(default=None, repr=False)  # the compiled robot
+    mjcf: str | None = field(default=None, repr=False)  # its XML, when a logger asked for it
+    start: int = 0  # the episode's sample index of row 0 (a chunk handed to a log sink starts later)
+    #: Rows of the :data:`KEPT_FIELDS` before row 0 of the :data:`WINDOW_FIELDS`: 0, except in a
+    #: streamed episode's own record, whose window fields hold one chunk that rolls along.
+    window_offset: int = 0
+
+    @classmethod
+    def allocate(cls, n: int, nq: int, signal_names: tuple[str, ...], window: int | None = None,
+                 log_rows: int | None = None, **fields) -> Trajectory:
+        """``n`` zero samples; the :data:`WINDOW_FIELDS` get ``window`` rows when given, and the
+        :data:`LOG_ONLY_FIELDS` among them ``log_rows`` (1: overwritten every sample)."""
+        z, w = np.zeros, n if window is None else window
+        lw = w if log_rows is None else log_rows
+        return cls(
+            t=z(n), state=z((n, 6)), measured=z((w, 6)), reference=z((w, 6)), u_cmd=z((lw, 2)),
+            u=z((n, 2)), disturbance=z((lw, len(DISTURBANCE_NAMES))), signals=z((lw, len(signal_names))),
+            qpos=z((lw, nq)), signal_names=tuple(signal_names), **fields,
+        )
+
+    def truncated(self) -> Trajectory:
+        """The valid part (``n`` samples) as a new Trajectory sharing no buffers."""
+        n = self.n
+        arrays = {k: getattr(self, k)[:n].copy() for k in ARRAY_FIELDS}
+        return Trajectory(**arrays, **{k: getattr(self, k) for k in RECORD_FIELDS})
+
+    def kept(self) -> Trajectory:
+        """The valid part of the :data:`KEPT_FIELDS` (views), the others empty (0 rows): what a
+        streamed episode returns, all that its verdict and summary read."""
+        n = self.n
+        arrays = {k: getattr(self, k)[:n] if k in KEPT_FIELDS else getattr(self, k)[:0] for k in ARRAY_FIELDS}
+        return Trajectory(**arrays, **{k: getattr(self, k) for k in RECORD_FIELDS if k != "window_offset"})
+
+    @property
+    def whole(self) -> bool:
+        """Whether every array holds the ``n`` samples (False: a streamed episode's :meth:`kept`)."""
+        return all(len(getattr(self, k)) >= self.n for k in WINDOW_FIELDS)
+
+    def piece(self, i0: int, i1: int) -> Trajectory:
+        """Samples ``i0:i1`` as a Trajectory of views (no copy): ``n = i1 - i0``, ``start`` the
+        episode's index of row ``i0``. What a log sink receives, one chunk at a time."""
+        w = self.window_offset
+        arrays = {k: getattr(self, k)[i0:i1] if k in KEPT_FIELDS else getattr(self, k)[i0 - w:i1 - w]
+                  for k in ARRAY_FIELDS}
+        fields = {k: getattr(self, k) for k in RECORD_FIELDS if k not in ("n", "start", "window_offset")}
+        return Trajectory(**arrays, **fields, n=i1 - i0, start=self.start + i0)
+
+    @classmethod
+    def concatenate(cls, pieces: list[Trajectory]) -> Trajectory:
+        """Consecutive pieces (of one episode) as one new Trajectory, starting where the first does."""
+        arrays = {k: np.concatenate([getattr(p, k)[: p.n] for p in pieces]) for k in ARRAY_FIELDS}
+        fields = {k: getattr(pieces[0], k) for k in RECORD_FIELDS if k not in ("n", "window_offset")}
+        return cls(**arrays, **{**fields, "n": sum(p.n for p in pieces)})
+
+    def column(self, name: str) -> np.ndarray:
+        """A state column by its paper name (``"phi"``, ``"x_dot"``, ...)."""
+        return self.state[: self.n, STATE_NAMES.index(name)]
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[self.n - 1]) if self.n else 0.0
+
+
+ARRAY_FIELDS = ("t", "state", "measured", "reference", "u_cmd", "u", "disturbance", "signals", "qpos")
+RECORD_FIELDS = ("signal_names", "status", "reason", "n", "seed", "params", "controller", "model", "mjcf", "start",
+                 "window_offset")
+#: What a streamed episode keeps for all its samples (the metrics, the verdict and the summary
+#: read only these: 72 B per sample); the others are held for one chunk at a time.
+KEPT_FIELDS = ("t", "state", "u")
+WINDOW_FIELDS = tuple(k for k in ARRAY_FIELDS if k not in KEPT_FIELDS)
+#: The window fields the loop writes and never reads back from an earlier sample: an episode
+#: that keeps only what its verdict reads (a sweep's) holds one row of each, overwritten.
+LOG_ONLY_FIELDS = ("u_cmd", "disturbance", "signals", "qpos")
