@@ -20,6 +20,7 @@ from mip_mj.logs.recording import run_logged
 from mip_mj.scenario import Scenario
 from mip_mj.sim.episode import simulate
 from mip_mj.sim.setup import make_controller
+from mip_mj.sim.trajectory import Status
 from mip_mj.verdict.outcome import evaluate
 from mip_mj.verdict.summary import as_json, side_by_side, text
 
@@ -70,7 +71,7 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
     else:
         print(f"scenario {sc.name} ({sc.source}), seed {sc.seed}")
         print(side_by_side(records))
-    if any(r["status"] == "error" for r in records):
+    if any(r["status"] == Status.ERROR for r in records):
         return Exit.RUN_FAILED
     return Exit.OK if all(r["success"] for r in records) else Exit.CRITERIA_FAILED
 

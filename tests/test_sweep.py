@@ -177,9 +177,9 @@ def test_the_margin_and_chattering_thresholds():
              "max_abs_phi_deg": 1.0, "position_settling_time": 1.0, "phi_settling_time": 1.0, "reason": ""}
             for i, (m, c) in enumerate([(0.5, 1.0), (0.2, 2.0), (0.9, 0.5)])]
     s = sweep.summarize(rows, Sweep(min_margin=0.25, max_p95_chattering=3.0), 3)
-    assert s["thresholds"]["min_margin"] == {"value": 0.2, "limit": 0.25, "pass": False}
-    assert s["thresholds"]["p95_chattering"] == {"value": 2.0, "limit": 3.0, "pass": True}
-    assert not s["pass"] and [w["index"] for w in s["worst"]] == [1, 0, 2]
+    assert s.thresholds["min_margin"].to_json() == {"value": 0.2, "limit": 0.25, "pass": False}
+    assert s.thresholds["p95_chattering"].to_json() == {"value": 2.0, "limit": 3.0, "pass": True}
+    assert not s.passed and not s.to_json()["pass"] and [w["index"] for w in s.worst] == [1, 0, 2]
 
 
 def test_a_fall_that_chattered_counts_as_a_fall_not_a_limit_cycle():
@@ -190,7 +190,7 @@ def test_a_fall_that_chattered_counts_as_a_fall_not_a_limit_cycle():
              "reason": "limit cycle: chattering 500 N·m/s > 10 N·m/s"},
             {**base, "index": 2, "success": True, "status": "ok", "margin": 0.9, "chattering": 0.5, "reason": ""}]
     s = sweep.summarize(rows, Sweep(), 3)
-    assert (s["falls"], s["limit_cycles"], s["success_rate"]) == (1, 1, 1 / 3)
+    assert (s.falls, s.limit_cycles, s.success_rate) == (1, 1, 1 / 3)
 
 
 class Counting(controllers.lookup("h2")):

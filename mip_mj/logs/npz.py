@@ -16,7 +16,7 @@ import numpy as np
 
 from mip_mj.robot.params import MipParams
 from mip_mj.robot.state import DISTURBANCE_NAMES
-from mip_mj.sim.trajectory import ARRAY_FIELDS, Trajectory
+from mip_mj.sim.trajectory import ARRAY_FIELDS, Status, Trajectory
 
 
 def write(path: Path, traj: Trajectory, meta: dict) -> None:
@@ -36,7 +36,7 @@ def read(path: Path) -> tuple[Trajectory, dict]:
         meta = json.loads(str(z["meta"]))
         arrays = {k: z[k] for k in ARRAY_FIELDS}
         names = tuple(str(s) for s in z["signal_names"])
-    traj = Trajectory(**arrays, signal_names=names, status=meta.get("status", "ok"),
+    traj = Trajectory(**arrays, signal_names=names, status=Status(meta.get("status", Status.OK)),
                       reason=meta.get("reason", ""), n=len(arrays["t"]), seed=meta["run"]["seed"],
                       params=MipParams(**meta["params"]), controller=meta["scenario"]["controller"]["name"])
     return traj, meta

@@ -14,7 +14,7 @@ import numpy as np
 from mip_mj.plotting import letter, pyplot, robust_ylim, save, shade
 from mip_mj.report.runs import LinearRun
 from mip_mj.scenario.windows import Window
-from mip_mj.sim.trajectory import Trajectory
+from mip_mj.sim.trajectory import Status, Trajectory
 
 #: The paper state [x, ẋ, ψ, ψ̇, φ, φ̇] (eq. 13) as drawn: label, factor from SI, smallest half range.
 DEG = float(np.degrees(1.0))
@@ -79,8 +79,8 @@ def overlay_figure(path: Path, title: str, runs: list[tuple[str, Trajectory]], l
     """Position x [m] and tilt φ [deg] of several labelled runs, the first one bold black
     (paper Figs. 8 and 9), each other run its own colour and line style. Runs that fell are
     drawn apart, in their own panels on the right, with × where they fell."""
-    up = [(lbl, tr) for lbl, tr in runs if tr.status == "ok"]
-    fell = [(lbl, tr) for lbl, tr in runs if tr.status != "ok"]
+    up = [(lbl, tr) for lbl, tr in runs if tr.status == Status.OK]
+    fell = [(lbl, tr) for lbl, tr in runs if tr.status != Status.OK]
     cols = 2 if fell else 1
     fig, axes = pyplot().subplots(2, cols, figsize=(11 if fell else 10, 6.5), sharex=True, squeeze=False,
                                   gridspec_kw={"width_ratios": [2, 1]} if fell else None)

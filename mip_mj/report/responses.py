@@ -18,7 +18,7 @@ from mip_mj.robot.params import NOMINAL, TABLE1
 from mip_mj.scenario import load
 from mip_mj.scenario.windows import disturbance_windows
 from mip_mj.sim.episode import simulate
-from mip_mj.sim.trajectory import Trajectory
+from mip_mj.sim.trajectory import Status, Trajectory
 from mip_mj.verdict.outcome import evaluate
 from mip_mj.verdict.summary import fmt
 
@@ -87,9 +87,9 @@ def parameter_variation(out: Path, quick: bool) -> Section:
         scc = load("tracking", sets)
         var.append((f"all × {corner}", simulate(scc, scc.base_params().scaled(dict.fromkeys(TABLE1, corner)))))
     overlay_figure(out / "fig8_uncertainty.png", "H₂-SMC, ±25 % parameter variation (paper Fig. 8)", var)
-    dev = [np.degrees(np.abs(tr.state[:, 4]).max()) for _, tr in var if tr.status == "ok"]
-    err = [abs(tr.state[-1, 0] - 0.5) for _, tr in var if tr.status == "ok"]
-    fell = [(label, tr) for label, tr in var if tr.status != "ok"]
+    dev = [np.degrees(np.abs(tr.state[:, 4]).max()) for _, tr in var if tr.status == Status.OK]
+    err = [abs(tr.state[-1, 0] - 0.5) for _, tr in var if tr.status == Status.OK]
+    fell = [(label, tr) for label, tr in var if tr.status != Status.OK]
     numbers = {"runs": {label: tr.status for label, tr in var}, "max_abs_phi_deg_ok": dev, "final_error_m_ok": err}
     lines = ["## Fig. 8: ±25 % parameter variation", "",
              f"H₂-SMC designed on the nominal model, run on the nominal robot, {n_draws} independent uniform ±25 % "

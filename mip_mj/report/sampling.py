@@ -18,6 +18,7 @@ from mip_mj.report.runs import controller_overrides
 from mip_mj.scenario import Scenario, load
 from mip_mj.sim.episode import simulate
 from mip_mj.sim.setup import make_controller
+from mip_mj.sim.trajectory import Status
 from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
 from mip_mj.verdict.metrics import total_variation_rate
 from mip_mj.verdict.oscillation import detect
@@ -62,7 +63,7 @@ def run_corner(sc: Scenario, index: int) -> CornerRun:
     # observed in the torque signal alone (never the analysis): mip_mj.verdict.oscillation on the tail
     osc = detect(tr.t, tr.u, event_time(ep), np.zeros(2), quiet_from(ep))
     cycle = osc.amplitude > (ep.success.max_oscillation or 0.0)
-    observed: Observed = "fall" if tr.status != "ok" else ("limit cycle" if cycle else "holds")
+    observed: Observed = "fall" if tr.status != Status.OK else ("limit cycle" if cycle else "holds")
     return CornerRun(index, observed, tv, exc)
 
 

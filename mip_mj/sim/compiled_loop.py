@@ -29,6 +29,7 @@ from mip_mj.controllers.base import Kernel
 from mip_mj.numba_cache import cached_njit
 from mip_mj.robot.plant_kernel import read_state
 from mip_mj.sim import native
+from mip_mj.sim.trajectory import Status
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -208,7 +209,7 @@ def stepper(ep: Episode, pl: Plan) -> Callable[[int], bool]:
         elif outcome == BAD_TORQUE:
             ep.act(traj.u_cmd[lr].copy(), traj.signals[lr].copy())  # ends with its reason
         else:
-            ep.end("diverged", f"MuJoCo instability (bad qacc/qpos/qvel) after t = {float(traj.t[ep.k]):.3f} s")
+            ep.end(Status.DIVERGED, f"MuJoCo instability (bad qacc/qpos/qvel) after t = {float(traj.t[ep.k]):.3f} s")
         return False
 
     return advance

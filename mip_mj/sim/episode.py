@@ -31,7 +31,7 @@ from mip_mj.scenario.draws import Seeds, episode_params
 from mip_mj.sim import compiled_loop, native
 from mip_mj.sim.disturbance import Disturbances
 from mip_mj.sim.setup import DataCache, make_controller, reference_table
-from mip_mj.sim.trajectory import WINDOW_FIELDS, Trajectory
+from mip_mj.sim.trajectory import WINDOW_FIELDS, Status, Trajectory
 
 __all__ = ["ChunkSink", "DataCache", "Episode", "Seeds", "episode_params", "make_controller", "python_stepper",
            "reference_table", "run", "simulate"]
@@ -142,7 +142,7 @@ class Episode:
         self.signal_names = self.traj.signal_names = tuple(names)
         self.traj.signals = np.zeros((self.log_rows, len(names)))
 
-    def end(self, status: str, reason: str) -> None:
+    def end(self, status: Status, reason: str) -> None:
         self.traj.status, self.traj.reason, self.ended = status, reason, True
 
     def observe(self) -> np.ndarray | None:
@@ -159,9 +159,9 @@ class Episode:
         if not abs(phi) <= self.fall:  # also catches NaN
             t = float(traj.t[k])
             if math.isfinite(phi):
-                self.end("fallen", f"|phi| = {abs(phi):.3f} rad > fall_angle {self.fall} at t = {t:.3f} s")
+                self.end(Status.FALLEN, f"|phi| = {abs(phi):.3f} rad > fall_angle {self.fall} at t = {t:.3f} s")
             else:
-                self.end("diverged", f"non-finite state at t = {t:.3f} s")
+                self.end(Status.DIVERGED, f"non-finite state at t = {t:.3f} s")
             return None
         if self.noise is None:
             return x
@@ -185,7 +185,7 @@ class Episode:
         t = float(traj.t[k])
         T1, T2 = float(cmd[0]), float(cmd[1])
         if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):  # NaN fails too
-            status = "diverged" if math.isfinite(T1 + T2) else "error"  # NaN/inf: a controller fault
+            status = Status.DIVERGED if math.isfinite(T1 + T2) else Status.ERROR  # NaN/inf: a controller fault
             self.end(status, f"controller returned torque {T1:g}, {T2:g} at t = {t:.3f} s")
             return False
         if self.delay:
@@ -213,7 +213,7 @@ class Episode:
                 traj.disturbance[r] = dist.value
             step(model, data, ratio)
         if data.time < t + 0.5 * self.sim.control_period:  # MuJoCo resets the data when it diverges
-            self.end("diverged", f"MuJoCo instability (bad qacc/qpos/qvel) after t = {t:.3f} s")
+            self.end(Status.DIVERGED, f"MuJoCo instability (bad qacc/qpos/qvel) after t = {t:.3f} s")
             return False
         self.k = k + 1
         return True
@@ -312,7 +312,7 @@ def _run(ep: Episode, scenario: Scenario, sink: ChunkSink | None, every: int,
             raise
         if traj.n == 0:  # before the first sample: record the initial state (nothing was simulated)
             ep.observe()
-        ep.end("interrupted", f"interrupted at t = {traj.t[max(traj.n - 1, 0)]:.3f} s")
+        ep.end(Status.INTERRUPTED, f"interrupted at t = {traj.t[max(traj.n - 1, 0)]:.3f} s")
         if traj.n > written:
             hand_on(traj.n)
     return ep.result(share=True)
@@ -335,7 +335,7 @@ def python_stepper(ep: Episode, ctrl: controllers.Controller) -> Callable[[int],
                 if not act(ctrl(float(t[k]), meas, ref[k - ep.w0]), signals):
                     return False
             except Exception as e:
-                ep.end("error", f"{type(e).__name__} at t = {t[k]:.3f} s: {' '.join(str(e).split())}")
+                ep.end(Status.ERROR, f"{type(e).__name__} at t = {t[k]:.3f} s: {' '.join(str(e).split())}")
                 return False
         return True
 

@@ -10,6 +10,7 @@ wheel torques, then the body torque and force, world frame).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -19,6 +20,19 @@ from mip_mj.robot.state import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TO
 
 if TYPE_CHECKING:
     import mujoco
+
+class Status(StrEnum):
+    """How an episode ended (a string enum: it compares equal to, prints and serializes as its value)."""
+
+    OK = "ok"  # ran to the end of sim.duration
+    FALLEN = "fallen"  # |φ| passed success.fall_angle
+    DIVERGED = "diverged"  # a non-finite state, a huge torque, or MuJoCo's own divergence reset
+    ERROR = "error"  # the controller raised or returned NaN / inf
+    INTERRUPTED = "interrupted"  # Ctrl-C or SIGTERM; what ran is kept
+    TRUNCATED = "truncated"  # a log recovered without its end (the writer was killed)
+    TIMEOUT = "timeout"  # a sweep episode that passed its time limit
+    CRASHED = "crashed"  # a sweep episode whose worker process died
+
 
 def control_names(signal_names: tuple[str, ...]) -> tuple[str, ...]:
     """The columns of a logged control message: applied, commanded, then the controller's signals."""
@@ -39,7 +53,7 @@ class Trajectory:
     signals: np.ndarray  # (N, k) controller internals, signal_names
     qpos: np.ndarray  # (N, nq) MuJoCo generalized positions (for 3D poses)
     signal_names: tuple[str, ...]
-    status: str = "ok"  # "ok" | "fallen" | "diverged" | "error" | "interrupted" (| "truncated": recovered log)
+    status: Status = Status.OK
     reason: str = ""
     n: int = 0  # number of valid samples
     seed: int = 0  # the episode seed every random draw came from

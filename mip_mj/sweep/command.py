@@ -20,6 +20,7 @@ goes on.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -41,7 +42,7 @@ from mip_mj.sweep.figures import write_figures
 from mip_mj.sweep.progress import Progress
 from mip_mj.sweep.results import journaled, prepare_out, write_csv, write_summary
 from mip_mj.sweep.standalone import scenario_yaml, standalone_scenario, write_scenario
-from mip_mj.sweep.statistics import summarize, worst
+from mip_mj.sweep.statistics import SweepSummary, summarize, worst
 from mip_mj.sweep.task import UNFINISHED, Task
 
 #: The most episodes one sweep may plan (its design, journal and results.csv stay in the MB range).
@@ -133,21 +134,22 @@ def execute(p: Plan, tasks: list[Task], args: argparse.Namespace) -> tuple[list[
 
 
 def write_results(p: Plan, args: argparse.Namespace, rows: list[dict[str, Any]], interrupted: bool,
-                  elapsed: float) -> dict[str, Any]:
+                  elapsed: float) -> SweepSummary:
     """results.csv, the figures and worst/ (unless interrupted), summary.json; returns the summary."""
     rows.sort(key=lambda r: r["index"])
     write_csv(p.out / "results.csv", rows)
     summary = summarize(rows, p.sweep, p.n)
-    summary.update(master_seed=p.master, method=p.sweep.method, fraction=p.sweep.fraction,
-                   names=list(p.sweep.names), executor=args.executor, workers=args.workers, wall_s=elapsed,
-                   simulated_s_per_episode=p.sc.sim.duration, interrupted=interrupted)
+    summary = dataclasses.replace(
+        summary, master_seed=p.master, method=p.sweep.method, fraction=p.sweep.fraction, names=list(p.sweep.names),
+        executor=args.executor, workers=args.workers, wall_s=elapsed, simulated_s_per_episode=p.sc.sim.duration,
+        interrupted=interrupted)
     try:
         if not interrupted and rows:
-            summary["figures"] = [str(f) for f in write_figures(rows, p.sweep, p.out)]
-            summary["worst_logs"] = log_worst(p.sc, rows, p.sweep, p.master, p.n, p.out / "worst")
+            summary.figures = [str(f) for f in write_figures(rows, p.sweep, p.out)]
+            summary.worst_logs = log_worst(p.sc, rows, p.sweep, p.master, p.n, p.out / "worst")
     except KeyboardInterrupt:  # Ctrl-C during the figures or worst/: the summary is still written
-        summary["interrupted"] = True
-    write_summary(p.out / "summary.json", summary)
+        summary.interrupted = True
+    write_summary(p.out / "summary.json", summary.to_json())
     return summary
 
 
@@ -174,11 +176,11 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.sweep") ->
         started = time.perf_counter()
         rows, interrupted = execute(p, tasks, args)
         summary = write_results(p, args, rows, interrupted, time.perf_counter() - started)
-    print(json.dumps(summary, indent=2) if args.json else summary_text(summary, p.out))
-    if summary["interrupted"]:
+    print(json.dumps(summary.to_json(), indent=2) if args.json else summary_text(summary, p.out))
+    if summary.interrupted:
         print(f"interrupted: {len(rows)}/{p.n} episodes kept in {p.out}; continue with --resume", file=sys.stderr)
         return Exit.INTERRUPTED
-    return Exit.OK if summary["pass"] else Exit.CRITERIA_FAILED
+    return Exit.OK if summary.passed else Exit.CRITERIA_FAILED
 
 
 def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: int, n: int,
@@ -209,32 +211,32 @@ def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: in
     return files
 
 
-def summary_text(s: dict[str, Any], out: Path) -> str:
+def summary_text(s: SweepSummary, out: Path) -> str:
     def f(v: Any) -> str:
         return "—" if v is None else (f"{v:.3f}" if isinstance(v, float) else str(v))
 
-    lines = [f"sweep      {s['episodes']}/{s['planned']} episodes, {s['method']} ±{100 * s['fraction']:.0f} % "
-             f"on {', '.join(s['names'])}; master seed {s['master_seed']}",
-             f"verdict    {'PASS' if s['pass'] else 'FAIL'}",
+    lines = [f"sweep      {s.episodes}/{s.planned} episodes, {s.method} ±{100 * (s.fraction or 0):.0f} % "
+             f"on {', '.join(s.names or ())}; master seed {s.master_seed}",
+             f"verdict    {'PASS' if s.passed else 'FAIL'}",
              f"  {'':28s} {'value':>10s} {'limit':>10s}"]
-    for k, t in s["thresholds"].items():
-        lines.append(f"  {k:28s} {f(t['value']):>10s} {f(t['limit']):>10s}  {'ok' if t['pass'] else 'FAIL'}")
-    lines += [f"  max |φ| p50 / p95 / max     {f(s['p50_abs_phi_deg'])} / {f(s['p95_abs_phi_deg'])} / "
-              f"{f(s['max_abs_phi_deg'])} deg",
-              f"  settling time p50 / p95     {f(s['p50_settling_time'])} / {f(s['p95_settling_time'])} s",
-              f"  chattering p95              {f(s['p95_chattering'])} N·m/s; falls {s['falls']}, "
-              f"limit cycles (stayed up) {s['limit_cycles']}",
-              "  requirements failed         " + (", ".join(f"{k} {v}" for k, v in s["failed_requirements"].items())
+    for k, t in s.thresholds.items():
+        lines.append(f"  {k:28s} {f(t.value):>10s} {f(t.limit):>10s}  {'ok' if t.passed else 'FAIL'}")
+    lines += [f"  max |φ| p50 / p95 / max     {f(s.p50_abs_phi_deg)} / {f(s.p95_abs_phi_deg)} / "
+              f"{f(s.max_abs_phi_deg)} deg",
+              f"  settling time p50 / p95     {f(s.p50_settling_time)} / {f(s.p95_settling_time)} s",
+              f"  chattering p95              {f(s.p95_chattering)} N·m/s; falls {s.falls}, "
+              f"limit cycles (stayed up) {s.limit_cycles}",
+              "  requirements failed         " + (", ".join(f"{k} {v}" for k, v in s.failed_requirements.items())
                                                   or "none"),
-              f"  smallest margin             {f(s['min_margin'])}",
-              f"  cost                        {f(s['mean_episode_wall_s'])} s per episode for "
-              f"{s['simulated_s_per_episode']:.1f} s simulated; {s['wall_s']:.1f} s wall with "
-              f"{s['workers'] if s['executor'] == 'local' else 'ray'} worker(s)",
+              f"  smallest margin             {f(s.min_margin)}",
+              f"  cost                        {f(s.mean_episode_wall_s)} s per episode for "
+              f"{s.simulated_s_per_episode or 0:.1f} s simulated; {s.wall_s or 0:.1f} s wall with "
+              f"{s.workers if s.executor == 'local' else 'ray'} worker(s)",
               "worst episodes:"]
-    for w in s["worst"]:
+    for w in s.worst:
         p = "  ".join(f"{k}={w[k]:.4g}" for k in TABLE1 if w.get(k) is not None)
         lines.append(f"  #{w['index']} seed {w['seed']} {'ok' if w['success'] else 'FAIL'} margin {w['margin']:+.3f} "
                      f"max|φ|={f(w['max_abs_phi_deg'])}°  {p}  {w['reason']}")
-    extra = ", figures, worst/" if s.get("figures") else ""
+    extra = ", figures, worst/" if s.figures else ""
     lines.append(f"wrote      {out}/results.csv, summary.json{extra}")
     return "\n".join(lines)

@@ -14,6 +14,7 @@ from typing import Any
 from mip_mj import controllers
 from mip_mj.errors import ScenarioError
 from mip_mj.scenario import Scenario
+from mip_mj.sim.trajectory import Status
 from mip_mj.sweep.pool import run_pool
 from mip_mj.sweep.task import Task, failure_row, run_episode
 
@@ -77,13 +78,13 @@ def run_ray(sc: Scenario, tasks: list[Task], address: str | None,
                 try:
                     yield ray.get(ref)
                 except RayError as e:
-                    yield failure_row(sc, task, "crashed", f"Ray worker failed ({type(e).__name__})",
+                    yield failure_row(sc, task, Status.CRASHED, f"Ray worker failed ({type(e).__name__})",
                                       now - started.get(task[0], now))
             for ref, task in list(running.items()):
                 if task[0] in started and now - started[task[0]] >= timeout:
                     ray.cancel(ref, force=True)
                     del running[ref]
-                    yield failure_row(sc, task, "timeout", f"cancelled after --episode-timeout {timeout:g} s",
+                    yield failure_row(sc, task, Status.TIMEOUT, f"cancelled after --episode-timeout {timeout:g} s",
                                       now - started[task[0]])
     finally:
         for ref in running:

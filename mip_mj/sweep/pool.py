@@ -21,6 +21,7 @@ from typing import Any
 
 from mip_mj import controllers
 from mip_mj.scenario import Scenario
+from mip_mj.sim.trajectory import Status
 from mip_mj.sweep.task import BATCH, Task, failure_row, run_episodes
 
 PR_SET_PDEATHSIG = 1
@@ -168,11 +169,11 @@ def _rows(sc: Scenario, w: _Worker, ready: set, timeout: float, queue: _Queue,
         task, rest = w.tasks[0], w.tasks[1:]
         queue.put_back(rest, alone=False)
         if w.proc.is_alive() and wall >= timeout:
-            yield failure_row(sc, task, "timeout", f"killed after --episode-timeout {timeout:g} s", wall)
+            yield failure_row(sc, task, Status.TIMEOUT, f"killed after --episode-timeout {timeout:g} s", wall)
         else:
             w.proc.join(1.0)
             code = w.proc.exitcode
             how = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
-            yield failure_row(sc, task, "crashed", f"worker process died ({how})", wall)
+            yield failure_row(sc, task, Status.CRASHED, f"worker process died ({how})", wall)
     w.tasks = []
     pool.replace(w)

@@ -22,6 +22,7 @@ from mip_mj.robot.params import TABLE1, MipParams
 from mip_mj.scenario import Scenario, Sweep
 from mip_mj.sim.episode import Episode, run
 from mip_mj.sim.setup import DataCache, make_controller
+from mip_mj.sim.trajectory import Status
 from mip_mj.sweep.designs import Factors, episode_scenario
 from mip_mj.verdict.outcome import ERROR_MARGIN, evaluate
 
@@ -111,7 +112,7 @@ def _finish(p: _Prepared) -> dict[str, Any]:
         row.update(out.metrics)
         row.update({f"robustness_{k}": v for k, v in out.margins.items()})
     except Exception as e:  # a crashing episode is a recorded failure, and the sweep goes on
-        row.update(success=False, status="error", reason=f"{type(e).__name__}: {e}", margin=ERROR_MARGIN)
+        row.update(success=False, status=Status.ERROR, reason=f"{type(e).__name__}: {e}", margin=ERROR_MARGIN)
     row["wall_s"] = p.setup_s + time.perf_counter() - t0
     return row
 
@@ -136,10 +137,10 @@ def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[s
 
 
 #: Statuses of rows whose episode did not finish in its worker (no metrics; not re-run for worst/).
-UNFINISHED = ("error", "timeout", "crashed")
+UNFINISHED = (Status.ERROR, Status.TIMEOUT, Status.CRASHED)
 
 
-def failure_row(sc: Scenario, task: Task, status: str, reason: str, wall_s: float) -> dict[str, Any]:
+def failure_row(sc: Scenario, task: Task, status: Status, reason: str, wall_s: float) -> dict[str, Any]:
     """The row of an episode that produced none (``timeout``: killed past --episode-timeout;
     ``crashed``: its worker process died); its margin is that of an episode that raised."""
     index, seed, factors = task

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from mip_mj.analysis.stability import robot_modes
 from mip_mj.controllers import SmallSignal
 from mip_mj.scenario import Scenario
-from mip_mj.sim.trajectory import Trajectory
+from mip_mj.sim.trajectory import Status, Trajectory
 from mip_mj.verdict.metrics import response_metrics
 from mip_mj.verdict.requirements import Requirement, bound, bound_margin, ended_early, noise_floor, response, stability
 
@@ -69,7 +69,7 @@ class Outcome:
 
     metrics: dict[str, float | None]
     event_time: float = 0.0
-    status: str = "ok"
+    status: Status = Status.OK
     requirements: dict[str, Requirement] = field(default_factory=dict)
 
     @property

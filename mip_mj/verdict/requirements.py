@@ -14,7 +14,7 @@ from mip_mj.analysis.stability import Modes, noise_torque_rms
 from mip_mj.controllers import SmallSignal
 from mip_mj.robot.state import STATE_NAMES
 from mip_mj.scenario import Scenario
-from mip_mj.sim.trajectory import Trajectory
+from mip_mj.sim.trajectory import Status, Trajectory
 from mip_mj.verdict.oscillation import detect, judged, tail_start
 
 
@@ -80,7 +80,7 @@ def ended_early(scenario: Scenario, traj: Trajectory, max_abs_phi_deg: float) ->
         value = math.radians(max_abs_phi_deg)
         return Requirement("fall", value, s.fall_angle, "rad", 1.0 - value / s.fall_angle, True)
     lost = 1.0 - traj.duration / scenario.sim.duration
-    name = "fall" if traj.status in ("fallen", "diverged") else "completed"
+    name = "fall" if traj.status in (Status.FALLEN, Status.DIVERGED) else "completed"
     return Requirement(name, None, s.fall_angle if name == "fall" else None, "rad" if name == "fall" else "",
                        -1.0 - min(max(lost, 0.0), 1.0), False, f"{traj.status}: {traj.reason}")
 

@@ -20,7 +20,7 @@ from mip_mj.logs.mcap.schema import decode_metadata, number
 from mip_mj.robot.params import NOMINAL, MipParams
 from mip_mj.robot.plant import WHEELS
 from mip_mj.robot.state import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES
-from mip_mj.sim.trajectory import Trajectory
+from mip_mj.sim.trajectory import Status, Trajectory
 
 __all__ = ["McapLog", "iter_pieces", "pose_every", "protobuf_class", "read", "trajectory"]
 
@@ -123,7 +123,7 @@ def trajectory(log: McapLog) -> Trajectory:
     """Rebuild the episode's Trajectory (with its compiled model) from a whole MCAP log."""
     traj = _assemble(log, _model(log), log.tf)
     result = log.metadata.get("result", {})
-    traj.status = result.get("status", "ok" if log.complete else "truncated")
+    traj.status = Status(result.get("status", Status.OK if log.complete else Status.TRUNCATED))
     traj.reason = result.get("reason", "" if log.complete else "log truncated (writer killed)")
     return traj
 
