@@ -59,6 +59,10 @@ class Kernel:
     params: np.ndarray
     state: np.ndarray
 
+    def __post_init__(self) -> None:
+        if self.law not in kernels.LAWS:
+            raise ValueError(f"unknown control law number {self.law} (known: {list(kernels.LAWS)})")
+
 
 class Controller:
     """Base class: designed from the linear model (A, B) and its own parameters.

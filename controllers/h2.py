@@ -63,7 +63,7 @@ class StateFeedback(Controller):
     __call__ = Controller.call_kernel  # kernels.state_feedback
 
     def compiled_law(self) -> Kernel:
-        return Kernel(kernels.STATE_FEEDBACK, kernels.pack(self.K), np.zeros(0))
+        return Kernel(kernels.STATE_FEEDBACK, kernels.STATE_FEEDBACK_PARAMS.pack(K=self.K), np.zeros(0))
 
     def closed_loop_poles(self) -> np.ndarray:
         ev = np.linalg.eigvals(self.A - self.B @ self.K)

@@ -43,8 +43,9 @@ class PidCascade(Controller):
     __call__ = Controller.call_kernel  # kernels.pid_cascade
 
     def compiled_law(self) -> Kernel:
-        p = kernels.pack(self.k_px, self.k_dx, self.k_ix, self.k_pphi, self.k_dphi,
-                         self.k_ppsi, self.k_dpsi, self.max_tilt, self.dt)
+        p = kernels.PID_CASCADE_PARAMS.pack(
+            k_px=self.k_px, k_dx=self.k_dx, k_ix=self.k_ix, k_pphi=self.k_pphi, k_dphi=self.k_dphi,
+            k_ppsi=self.k_ppsi, k_dpsi=self.k_dpsi, max_tilt=self.max_tilt, dt=self.dt)
         return Kernel(kernels.PID_CASCADE, p, self._z)
 
     def _gains(self) -> tuple[np.ndarray, np.ndarray]:

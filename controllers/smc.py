@@ -81,7 +81,6 @@ class UnitVectorSMC(Controller):
         self.P = P / gamma_eigs[-1]  # normalise: λ_max(2BᵀPB) = 1
         self.Q_lyap = QL / gamma_eigs[-1]
         self.S = 2 * self.B.T @ self.P  # s = S e
-        self._KS = np.vstack([self.K, self.S])  # u_eq and s from one product
         self.alpha, self.beta, self.epsilon, self.k = alpha, beta, epsilon, k
         self.boundary_layer = boundary_layer
 
@@ -105,10 +104,6 @@ class UnitVectorSMC(Controller):
         ev = np.linalg.eigvalsh(self.Gamma)
         return (self.epsilon + self.k) * ev[0] / ev[-1] / (1.0 - self.beta) if ev[-1] > 0 else 0.0
 
-    def sliding_variable(self, e: np.ndarray) -> np.ndarray:
-        """s = 2BᵀP e (eq. 38)."""
-        return self.S @ e
-
     def gain(self, e_norm: float) -> float:
         """γ(‖e‖) = (α‖e‖ + ε + k)/(1 − β) (eq. 38)."""
         return (self.alpha * e_norm + self.epsilon + self.k) / (1.0 - self.beta)
@@ -118,8 +113,9 @@ class UnitVectorSMC(Controller):
 
     def compiled_law(self) -> Kernel:
         return Kernel(kernels.UNIT_VECTOR_SMC,
-                      kernels.pack(self._KS, self.alpha, self.beta, self.epsilon, self.k,
-                                   self.boundary_layer), np.zeros(0))
+                      kernels.UNIT_VECTOR_SMC_PARAMS.pack(
+                          K=self.K, S=self.S, alpha=self.alpha, beta=self.beta,
+                          epsilon=self.epsilon, k=self.k, delta=self.boundary_layer), np.zeros(0))
 
     def closed_loop_poles(self) -> np.ndarray:
         """Poles of the linear part A − BK alone (u_sw left out; near the surface it is the

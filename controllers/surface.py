@@ -97,7 +97,6 @@ class SurfaceSMC(Controller):
         SB = self.S @ self.Ba
         self.SB_inv = np.linalg.inv(SB)
         self.G = self.SB_inv @ self.S @ self.Aa  # equivalent-control gain
-        self._SG = np.vstack([self.S, self.G])  # one product gives s and the equivalent control
         self.k, self.eta, self.boundary_layer = k, eta, boundary_layer
         self._z = np.zeros(len(self.integrate))
 
@@ -108,8 +107,9 @@ class SurfaceSMC(Controller):
     __call__ = Controller.call_kernel  # kernels.surface_smc
 
     def compiled_law(self) -> Kernel:
-        p = kernels.pack(self.k, self.eta, self.boundary_layer, self.dt, self.SB_inv,
-                         len(self.integrate), self.integrate, self._SG)
+        p = kernels.SURFACE_SMC_PARAMS.pack(
+            k=self.k, eta=self.eta, delta=self.boundary_layer, dt=self.dt, SB_inv=self.SB_inv,
+            nz=len(self.integrate), integrated=self.integrate, S=self.S, G=self.G)
         return Kernel(kernels.SURFACE_SMC, p, self._z)
 
     def closed_loop_poles(self) -> np.ndarray:
