@@ -20,6 +20,7 @@ from mip_mj.robot.params import MipParams
 from mip_mj.scenario import Scenario
 from mip_mj.sim import compiled_loop, native
 from mip_mj.sim.episode import Episode
+from mip_mj.sim.step import apply_forces_jit
 from mip_mj.sim.trajectory import Trajectory
 
 
@@ -33,9 +34,7 @@ def replay_steps(ptrs, ctrl, qfrc, xfrc, dofs, u, ratio, ev_step, ev_val):
         ctrl[0], ctrl[1] = u[k, 0], u[k, 1]
         for i in range(k * ratio, (k + 1) * ratio):
             while e < ev_step.shape[0] and ev_step[e] == i:
-                v = ev_val[e]
-                qfrc[dofs[0]], qfrc[dofs[1]] = v[0], v[1]
-                xfrc[3], xfrc[4], xfrc[5], xfrc[0], xfrc[1], xfrc[2] = v[2], v[3], v[4], v[5], v[6], v[7]
+                apply_forces_jit(qfrc, xfrc, dofs, ev_val[e])  # as the closed loop applies them
                 e += 1
             native.mj_step(ptrs[0], ptrs[1])
 

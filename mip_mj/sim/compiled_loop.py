@@ -1,25 +1,8 @@
-"""The episode loop compiled (numba): the same steps as :class:`mip_mj.sim.episode.Episode`,
-without Python between physics steps.
-
-Each call of :func:`run_chunk` advances up to one chunk (one simulated second) of control
-periods; between chunks Python hands finished samples to the log sink and sees Ctrl-C.
-Per control step k, as in ``Episode.observe`` / ``Episode.act``: read the state
-(:func:`mip_mj.robot.plant_kernel.read_state`), end on a fall or a non-finite state, add the
-sensor noise, run the controller's kernel (:mod:`mip_mj.controllers.kernels`), end on a
-non-finite or huge torque, saturate, delay by ``sim.control_delay`` periods (the torque
-applied in period k is the command of k − d, zero for k < d), apply the disturbances at the
-physics steps where they switch, ``mj_step`` ``ratio`` times, end when MuJoCo reset the data.
-
-It runs when the controller has a kernel and every disturbance is a precomputed table
-(wheel torques, yaw body torques: they do not depend on the state); otherwise, or with
-``MIP_MJ_PYTHON_LOOP=1``, :func:`mip_mj.sim.episode.simulate` runs the Python loop.
-"""
-
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import mujoco
 import numpy as np
@@ -29,85 +12,153 @@ from mip_mj.controllers.base import Kernel
 from mip_mj.numba_cache import cached_njit
 from mip_mj.robot.plant_kernel import read_state
 from mip_mj.sim import native
+from mip_mj.sim.step import apply_forces_jit, delayed_jit, fallen_jit, reset_by_mujoco_jit, saturate_jit, torque_ok_jit
 from mip_mj.sim.trajectory import Status
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-    from mip_mj.sim.episode import Episode
+    from mip_mj.scenario import Sim
+    from mip_mj.sim.disturbance import Disturbances
+    from mip_mj.sim.trajectory import Trajectory
 
 #: Set to 1 to always run the Python loop (tests, debugging).
 PYTHON_LOOP_ENV = "MIP_MJ_PYTHON_LOOP"
 
-MAX_TORQUE = 1e10  # = mip_mj.sim.episode.MAX_TORQUE (MuJoCo's mjMAXVAL)
 RUNNING, LAST_SAMPLE, FALLEN, BAD_TORQUE, UNSTABLE = range(5)  # run_chunk's outcomes
 
 
+class MjViews(NamedTuple):
+    """The MjData arrays the loop reads and writes (views, no copies)."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    qfrc_applied: np.ndarray
+    xfrc_chassis: np.ndarray  # the chassis row of xfrc_applied (6,)
+    time: np.ndarray  # (1,) view of data.time
+    wheel_dofs: np.ndarray  # (2,) int64
+
+
+class Log(NamedTuple):
+    """The trajectory's arrays (:class:`mip_mj.sim.trajectory.Trajectory`): t, state and u indexed
+    by the sample k, the others by the window row k − w0 (the log-only ones of one row: row 0)."""
+
+    t: np.ndarray
+    state: np.ndarray
+    measured: np.ndarray
+    reference: np.ndarray
+    u_cmd: np.ndarray
+    u: np.ndarray
+    disturbance: np.ndarray
+    signals: np.ndarray
+    qpos: np.ndarray
+
+
+class Events(NamedTuple):
+    """The disturbance table: where each switch happens (physics steps), the vector applied
+    from there (·, 8), the index of the next one (1,), and the last applied vector (8,)."""
+
+    step: np.ndarray
+    value: np.ndarray
+    next: np.ndarray
+    current: np.ndarray
+
+
+class Limits(NamedTuple):
+    """The episode's constants: torque limit (N·m), fall angle (rad), half a control period (s)."""
+
+    torque: float
+    fall: float
+    half_period: float
+
+
+class Law(NamedTuple):
+    """A controller's compiled law (:class:`mip_mj.controllers.base.Kernel`) as the loop calls it."""
+
+    number: int
+    params: np.ndarray
+    state: np.ndarray
+
+
+class LoopEpisode(Protocol):
+    """What the compiled loop reads of an episode (:class:`mip_mj.sim.episode.Episode` is one)."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    traj: Trajectory
+    dist: Disturbances
+    sim: Sim
+    apply_at: np.ndarray
+    pending: np.ndarray
+    noise: np.ndarray | None
+    ratio: int
+    n_ctrl: int
+    rows: int
+    log_rows: int
+    w0: int
+    k: int
+    limit: float
+    fall: float
+
+    def observe(self) -> np.ndarray | None: ...
+
+    def act(self, cmd: np.ndarray, signals: np.ndarray | None = None) -> bool: ...
+
+    def end(self, status: Status, reason: str) -> None: ...
+
+
 @cached_njit()
-def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, cparams, cstate, mj, log, noise, events, cur, delayed,
-              limit_fall_half):
-    """Control steps k0 … k1 − 1; returns (k, outcome). ``ptrs`` = (model, data) addresses;
-    ``mj`` = MjData views (qpos, qvel, ctrl, qfrc_applied, xfrc_applied row of the chassis,
-    time, wheel dof indices); ``log`` = the trajectory arrays: t, state and u indexed by the
-    sample k, the others (and ``noise``) by the window row k − ``w0`` (the log-only ones of
-    one row: row 0); ``events`` = (physics
-    step, values, next index) of the disturbance table; ``cur`` the last applied disturbance;
-    ``delayed`` the ring of saturated commands ((d, 2), d = control delay)."""
-    qpos, qvel, ctrl, qfrc, xfrc, clock, dofs = mj
-    t, state, measured, reference, u_cmd, u, dist, signals, qpos_log = log
-    ev_step, ev_val, ev_next = events
-    limit, fall, half = limit_fall_half
-    n_delay = delayed.shape[0]
-    full_log = qpos_log.shape[0] > 1  # else one row, overwritten (a verdict-only episode)
+def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, mj, log, noise, events, ring, limits):
+    """Control steps k0 … k1 − 1 (:mod:`mip_mj.sim.step`, one period each); returns (k, outcome).
+    ``ptrs`` = (model, data) addresses; ``mj`` :class:`MjViews`; ``log`` :class:`Log`; ``noise``
+    the window's sensor noise (0 rows: none); ``events`` :class:`Events`; ``ring`` the delayed
+    commands ((d, 2), d = control delay); ``limits`` :class:`Limits`; ``law`` :class:`Law`."""
+    full_log = log.qpos.shape[0] > 1  # else one row, overwritten (a verdict-only episode)
+    n_events = events.step.shape[0]
     for k in range(k0, k1):
         r = k - w0
         lr = r if full_log else 0
-        x = state[k]
-        read_state(qpos, qvel, x)
-        qpos_log[lr, :] = qpos
-        if not abs(x[4]) <= fall:  # also catches NaN
+        x = log.state[k]
+        read_state(mj.qpos, mj.qvel, x)
+        log.qpos[lr, :] = mj.qpos
+        if fallen_jit(x[4], limits.fall):
             return k, FALLEN
         meas = x
         if noise.shape[0]:
-            meas = measured[r]
+            meas = log.measured[r]
             for j in range(6):
                 meas[j] = x[j] + noise[r, j]
-        kernels.control(law, t[k], meas, reference[r], cparams, cstate, u_cmd[lr], signals[lr])
+        kernels.control(law.number, log.t[k], meas, log.reference[r], law.params, law.state, log.u_cmd[lr],
+                        log.signals[lr])
         if k == n_ctrl:  # the last sample: recorded, nothing more to simulate
             if k:
-                u[k, 0], u[k, 1] = u[k - 1, 0], u[k - 1, 1]
+                log.u[k, 0], log.u[k, 1] = log.u[k - 1, 0], log.u[k - 1, 1]
             return k, LAST_SAMPLE
-        T1, T2 = u_cmd[lr, 0], u_cmd[lr, 1]
-        if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):
+        T1, T2 = log.u_cmd[lr, 0], log.u_cmd[lr, 1]
+        if not torque_ok_jit(T1, T2):
             return k, BAD_TORQUE
-        T1, T2 = min(max(T1, -limit), limit), min(max(T2, -limit), limit)  # saturation
-        if n_delay:
-            slot = k % n_delay
-            A1, A2 = (delayed[slot, 0], delayed[slot, 1]) if k >= n_delay else (0.0, 0.0)
-            delayed[slot, 0], delayed[slot, 1] = T1, T2
-            T1, T2 = A1, A2
-        ctrl[0], ctrl[1] = T1, T2
-        u[k, 0], u[k, 1] = T1, T2
+        T1, T2 = delayed_jit(ring, k, saturate_jit(T1, limits.torque), saturate_jit(T2, limits.torque))
+        mj.ctrl[0], mj.ctrl[1] = T1, T2
+        log.u[k, 0], log.u[k, 1] = T1, T2
         i0 = k * ratio
         begin = i0
-        if not (ev_next[0] < ev_step.shape[0] and ev_step[ev_next[0]] == i0):
-            dist[lr, :] = cur  # nothing switches at the start of this period
-        while ev_next[0] < ev_step.shape[0] and ev_step[ev_next[0]] < i0 + ratio:
-            e = ev_step[ev_next[0]]
+        if not (events.next[0] < n_events and events.step[events.next[0]] == i0):
+            log.disturbance[lr, :] = events.current  # nothing switches at the start of this period
+        while events.next[0] < n_events and events.step[events.next[0]] < i0 + ratio:
+            e = events.step[events.next[0]]
             for _ in range(e - begin):
                 native.mj_step(ptrs[0], ptrs[1])
-            v = ev_val[ev_next[0]]
-            for j in range(8):
-                cur[j] = v[j]
-            qfrc[dofs[0]], qfrc[dofs[1]] = v[0], v[1]
-            xfrc[3], xfrc[4], xfrc[5], xfrc[0], xfrc[1], xfrc[2] = v[2], v[3], v[4], v[5], v[6], v[7]
+            v = events.value[events.next[0]]
+            events.current[:] = v
+            apply_forces_jit(mj.qfrc_applied, mj.xfrc_chassis, mj.wheel_dofs, v)
             if e == i0:
-                dist[lr, :] = v
+                log.disturbance[lr, :] = v
             begin = e
-            ev_next[0] += 1
+            events.next[0] += 1
         for _ in range(i0 + ratio - begin):
             native.mj_step(ptrs[0], ptrs[1])
-        if clock[0] < t[k] + half:  # MuJoCo resets the data when it diverges
+        if reset_by_mujoco_jit(mj.time[0], log.t[k], limits.half_period):
             return k, UNSTABLE
     return k1, RUNNING
 
@@ -135,13 +186,13 @@ class Plan:
     scratch: AppliedForces | None
 
 
-def tabulable(ep: Episode) -> bool:
+def tabulable(ep: LoopEpisode) -> bool:
     """Whether every disturbance is a function of time only (wheel torque, yaw body torque)."""
     return all(d.target == "wheel_torque" or (d.target == "body_torque" and d.axis == "yaw")
                for d in ep.dist.items)
 
 
-def disturbance_table(ep: Episode, k0: int, k1: int,
+def disturbance_table(ep: LoopEpisode, k0: int, k1: int,
                       scratch: AppliedForces | None) -> tuple[np.ndarray, np.ndarray]:
     """Every ``Disturbances.apply`` the Python loop would make in control periods k0 … k1 − 1,
     in its order (the same noise draws from the same generator), applied to ``scratch``:
@@ -156,7 +207,7 @@ def disturbance_table(ep: Episode, k0: int, k1: int,
     return np.array(steps, dtype=np.int64), np.array(values, dtype=float).reshape(len(steps), 8)
 
 
-def plan(ep: Episode, ctrl: Controller) -> Plan | None:
+def plan(ep: LoopEpisode, ctrl: Controller) -> Plan | None:
     """The compiled loop's inputs for this episode, or None when it must run in Python."""
     if os.environ.get(PYTHON_LOOP_ENV, "") not in ("", "0"):
         return None
@@ -166,37 +217,36 @@ def plan(ep: Episode, ctrl: Controller) -> Plan | None:
     return Plan(kern, AppliedForces.of(ep.model) if ep.dist else None)  # no disturbance: no table to compute
 
 
-def acted_on(ep: Episode) -> tuple[int, np.ndarray]:
+def acted_on(ep: LoopEpisode) -> tuple[int, np.ndarray]:
     """Where the disturbance table acts: the chassis body (its ``xfrc_applied`` row) and the
     two wheel dofs (int64)."""
     body = ep.dist.body if ep.dist else int(ep.model.body("chassis").id)
     return body, np.array(ep.dist.dof if ep.dist else (0, 0), dtype=np.int64)
 
 
-def stepper(ep: Episode, pl: Plan) -> Callable[[int], bool]:
+def stepper(ep: LoopEpisode, pl: Plan) -> Callable[[int], bool]:
     """``advance(k_stop)``: run ``ep`` through :func:`run_chunk` up to sample ``k_stop`` (or its
     end); False once it has ended, as the Python loop would have ended it. The caller
     (:func:`mip_mj.sim.episode.simulate`) calls its sink, and rolls a streamed episode's window,
     between chunks; a chunk never passes the window's end."""
     m, d, traj = ep.model, ep.data, ep.traj
     body, dofs = acted_on(ep)
-    mj = (d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xfrc_applied[body], native.time_view(d), dofs)
-    log = (traj.t, traj.state, traj.measured, traj.reference, traj.u_cmd, traj.u, traj.disturbance,
-           traj.signals, traj.qpos)
+    mj = MjViews(d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xfrc_applied[body], native.time_view(d), dofs)
+    log = Log(traj.t, traj.state, traj.measured, traj.reference, traj.u_cmd, traj.u, traj.disturbance,
+              traj.signals, traj.qpos)
     noise = ep.noise if ep.noise is not None else np.zeros((0, 6))
-    delay = int(getattr(ep.sim, "control_delay", 0) or 0)
-    consts = (float(ep.limit), float(ep.fall), 0.5 * ep.sim.control_period)
-    cur, delayed, ptrs = np.zeros(8), np.zeros((delay, 2)), (m._address, d._address)
-    kern = pl.kernel
+    limits = Limits(float(ep.limit), float(ep.fall), 0.5 * ep.sim.control_period)
+    current, ptrs = np.zeros(8), (m._address, d._address)
+    law = Law(pl.kernel.law, pl.kernel.params, pl.kernel.state)
 
     def advance(k_stop: int) -> bool:
         k0, k1 = ep.k, min(k_stop, ep.n_ctrl + 1)
         if k1 - ep.w0 > ep.rows:
             raise IndexError(f"samples {k0}…{k1 - 1} pass the window {ep.w0}…{ep.w0 + ep.rows - 1}")
-        events = (*disturbance_table(ep, k0, k1, pl.scratch), np.zeros(1, dtype=np.int64))
+        events = Events(*disturbance_table(ep, k0, k1, pl.scratch), np.zeros(1, dtype=np.int64), current)
         with native.timers_off():
-            end, outcome = run_chunk(k0, k1, ep.w0, ep.n_ctrl, ptrs, ep.ratio, kern.law, kern.params, kern.state,
-                                     mj, log, noise, events, cur, delayed, consts)
+            end, outcome = run_chunk(k0, k1, ep.w0, ep.n_ctrl, ptrs, ep.ratio, law, mj, log, noise, events,
+                                     ep.pending, limits)
         ep.k = int(end)
         traj.n = ep.k if outcome == RUNNING else ep.k + 1
         if outcome == RUNNING:

@@ -15,6 +15,7 @@ import numpy as np
 
 from mip_mj.robot.state import BODY_FORCE, BODY_TORQUE, DISTURBANCE_NAMES, WHEEL_TORQUE
 from mip_mj.scenario import Disturbance
+from mip_mj.sim.step import apply_forces
 
 
 class Disturbances:
@@ -89,9 +90,7 @@ class Disturbances:
                 point = data.xpos[self.body] + xmat @ np.asarray(d.point)
                 v[BODY_FORCE] += force
                 v[BODY_TORQUE] += np.cross(point - data.xipos[self.body], force)  # moment about the COM
-        data.qfrc_applied[list(self.dof)] = v[WHEEL_TORQUE]
-        data.xfrc_applied[self.body, 3:6] = v[BODY_TORQUE]  # MuJoCo: force 0:3, torque 3:6
-        data.xfrc_applied[self.body, 0:3] = v[BODY_FORCE]
+        apply_forces(data.qfrc_applied, data.xfrc_applied[self.body], self.dof, v)
         return v
 
     def _axis(self, data: mujoco.MjData, axis: str) -> np.ndarray:

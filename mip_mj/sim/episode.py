@@ -28,7 +28,7 @@ from mip_mj.robot.plant import MODEL_PATH, StateMap, model_spec
 from mip_mj.robot.state import STATE_NAMES
 from mip_mj.scenario import Scenario
 from mip_mj.scenario.draws import Seeds, episode_params
-from mip_mj.sim import compiled_loop, native
+from mip_mj.sim import compiled_loop, native, step
 from mip_mj.sim.disturbance import Disturbances
 from mip_mj.sim.setup import DataCache, make_controller, reference_table
 from mip_mj.sim.trajectory import WINDOW_FIELDS, Status, Trajectory
@@ -36,9 +36,6 @@ from mip_mj.sim.trajectory import WINDOW_FIELDS, Status, Trajectory
 __all__ = ["ChunkSink", "DataCache", "Episode", "Seeds", "episode_params", "make_controller", "python_stepper",
            "reference_table", "run", "simulate"]
 
-
-#: MuJoCo's mjMAXVAL: a larger control is zeroed by MuJoCo with a warning, so the loop stops first.
-MAX_TORQUE = 1e10
 
 #: Called as ``sink(chunk)`` with each chunk of final samples (:meth:`Trajectory.piece`: its
 #: ``n`` rows are the episode's samples ``start … start + n − 1``).
@@ -80,8 +77,8 @@ class Episode:
         self.dist = Disturbances(scenario.disturbances, model, n_ctrl * self.ratio,
                                  np.random.default_rng(seeds.disturbance))
         self.limit = scenario.actuator.torque_limit
-        self.delay = sim.control_delay
-        self.pending = np.zeros((self.delay, 2))  # commands k − d … k − 1, slot k mod d
+        #: The delayed commands of sim.control_delay = d periods (k − d … k − 1, slot k mod d; :func:`step.delayed`).
+        self.pending = np.zeros((sim.control_delay, 2))
         self.fall = scenario.success.fall_angle
         self.signal_names: tuple[str, ...] = ()
         #: Rows of the window (the per-sample arrays but t, state, u): all samples unless streamed.
@@ -156,7 +153,7 @@ class Episode:
         traj.qpos[min(r, self.log_rows - 1)] = self.data.qpos
         traj.n = k + 1
         phi = x[4]
-        if not abs(phi) <= self.fall:  # also catches NaN
+        if step.fallen(phi, self.fall):  # also catches NaN
             t = float(traj.t[k])
             if math.isfinite(phi):
                 self.end(Status.FALLEN, f"|phi| = {abs(phi):.3f} rad > fall_angle {self.fall} at t = {t:.3f} s")
@@ -184,35 +181,30 @@ class Episode:
             return False
         t = float(traj.t[k])
         T1, T2 = float(cmd[0]), float(cmd[1])
-        if not (abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE):  # NaN fails too
+        if not step.torque_ok(T1, T2):  # NaN fails too
             status = Status.DIVERGED if math.isfinite(T1 + T2) else Status.ERROR  # NaN/inf: a controller fault
             self.end(status, f"controller returned torque {T1:g}, {T2:g} at t = {t:.3f} s")
             return False
-        if self.delay:
-            slot = self.pending[k % self.delay]  # holds the command of sample k − d
-            held = slot.tolist()
-            slot[:] = (T1, T2)
-            T1, T2 = held
         limit = self.limit
-        T1, T2 = min(max(T1, -limit), limit), min(max(T2, -limit), limit)  # saturation
+        T1, T2 = step.delayed(self.pending, k, step.saturate(T1, limit), step.saturate(T2, limit))
         data, model, ratio, dist = self.data, self.model, self.ratio, self.dist
         data.ctrl[0], data.ctrl[1] = T1, T2
         traj.u[k] = (T1, T2)
         i0 = k * ratio
-        step = mujoco.mj_step
+        mj_step = mujoco.mj_step
         if self.apply_at[k]:  # a disturbance switches, or varies, inside this control period
             traj.disturbance[r] = dist.apply(data, i0)
             begin = i0
             for e in dist.edges(i0, i0 + ratio):
-                step(model, data, int(e - begin))
+                mj_step(model, data, int(e - begin))
                 dist.apply(data, int(e))
                 begin = int(e)
-            step(model, data, i0 + ratio - begin)
+            mj_step(model, data, i0 + ratio - begin)
         else:
             if dist:
                 traj.disturbance[r] = dist.value
-            step(model, data, ratio)
-        if data.time < t + 0.5 * self.sim.control_period:  # MuJoCo resets the data when it diverges
+            mj_step(model, data, ratio)
+        if step.reset_by_mujoco(data.time, t, 0.5 * self.sim.control_period):
             self.end(Status.DIVERGED, f"MuJoCo instability (bad qacc/qpos/qvel) after t = {t:.3f} s")
             return False
         self.k = k + 1

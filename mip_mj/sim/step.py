@@ -1,0 +1,76 @@
+"""One control step, as every loop of the testbed takes it: the Python stepper
+(:meth:`mip_mj.sim.episode.Episode.act`), the compiled loop
+(:func:`mip_mj.sim.compiled_loop.run_chunk`) and the bench's open-loop replay
+(:func:`mip_mj.bench.replay.replay_steps`).
+
+In control period k (physics steps k·ratio … (k+1)·ratio − 1): end on a fall
+(:func:`fallen`) or a torque no motor gives (:func:`torque_ok`), :func:`saturate` the command at
+the actuator's limit, hold it back ``sim.control_delay`` periods (:func:`delayed`), write the
+disturbances where they switch (:func:`apply_forces`), ``mj_step`` ``ratio`` times, and end when
+MuJoCo reset its data (:func:`reset_by_mujoco`).
+
+Each function is plain Python, called as such by the Python loop, and has a compiled twin
+(``*_jit``, numba, inlined) made from the same source for the compiled loops: one
+description, the same floats on both paths.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mip_mj.numba_cache import cached_njit
+
+#: MuJoCo's mjMAXVAL: a larger control is zeroed by MuJoCo with a warning, so the loop stops first.
+MAX_TORQUE = 1e10
+
+
+def fallen(phi: float, fall_angle: float) -> bool:
+    """Whether the pitch φ (rad) is past ``success.fall_angle``, or not a number."""
+    return not abs(phi) <= fall_angle
+
+
+def torque_ok(T1: float, T2: float) -> bool:
+    """Whether both commanded torques (N·m) are numbers below :data:`MAX_TORQUE`."""
+    return abs(T1) <= MAX_TORQUE and abs(T2) <= MAX_TORQUE
+
+
+def saturate(T: float, limit: float) -> float:
+    """The torque the actuator delivers for command ``T``: clipped to ±``limit`` N·m."""
+    return min(max(T, -limit), limit)
+
+
+def delayed(ring: np.ndarray, k: int, T1: float, T2: float) -> tuple[float, float]:
+    """With a delay of d = ``len(ring)`` control periods: the torques to apply in period k
+    (those of period k − d; zero for k < d, as the ring starts zeroed), keeping (T1, T2) in
+    their place for period k + d. d = 0: (T1, T2) themselves."""
+    d = ring.shape[0]
+    if d == 0:
+        return T1, T2
+    slot = k % d
+    A1, A2 = ring[slot, 0], ring[slot, 1]
+    ring[slot, 0], ring[slot, 1] = T1, T2
+    return A1, A2
+
+
+def apply_forces(qfrc: np.ndarray, xfrc: np.ndarray, dofs, v: np.ndarray) -> None:
+    """Write the disturbance vector ``v`` (:data:`mip_mj.robot.state.DISTURBANCE_NAMES`, world
+    frame) into MuJoCo's applied forces: the matched wheel torques into ``qfrc_applied`` at the
+    two wheel ``dofs``, the body torque and force into the chassis row of ``xfrc_applied``
+    (MuJoCo's order: force 0:3, torque 3:6)."""
+    qfrc[dofs[0]], qfrc[dofs[1]] = v[0], v[1]
+    xfrc[3], xfrc[4], xfrc[5] = v[2], v[3], v[4]
+    xfrc[0], xfrc[1], xfrc[2] = v[5], v[6], v[7]
+
+
+def reset_by_mujoco(time: float, t_k: float, half_period: float) -> bool:
+    """Whether MuJoCo reset the data in the period that began at ``t_k`` (its clock went back:
+    it does so when the simulation diverges)."""
+    return time < t_k + half_period
+
+
+fallen_jit = cached_njit(inline="always")(fallen)
+torque_ok_jit = cached_njit(inline="always")(torque_ok)
+saturate_jit = cached_njit(inline="always")(saturate)
+delayed_jit = cached_njit(inline="always")(delayed)
+apply_forces_jit = cached_njit(inline="always")(apply_forces)
+reset_by_mujoco_jit = cached_njit(inline="always")(reset_by_mujoco)
