@@ -263,7 +263,7 @@ def check_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
                    else err["msg"])
             lines.append(f"params.{key}: {msg}")
         raise ValueError("\n".join(lines)) from None
-    return {k: getattr(checked, k) for k in checked.model_fields_set}
+    return {k: getattr(checked, k) for k in model.model_fields if k in checked.model_fields_set}  # declared order
 
 
 def effective_params(name: str, params: dict[str, Any]) -> dict[str, Any]:

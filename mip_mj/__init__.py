@@ -1,6 +1,7 @@
 """mip-mj: a MuJoCo testbed for robust balance control of a mobile inverted pendulum."""
 
 import os
+import sys
 
 __version__ = "0.1.0"
 
@@ -14,6 +15,22 @@ os.environ.setdefault("RUST_LOG", "warn,re_log_encoding=off")
 # threads (or a sweep's other worker) need. One BLAS thread, unless OPENBLAS_NUM_THREADS says
 # otherwise; it takes effect only when numpy is imported after mip_mj (as by every command).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def _interrupted_while_starting(kind, value, tb) -> None:
+    """Ctrl-C while a command is still importing (before its exit-code wrapper runs): the
+    command's one line and exit 130, as later, instead of a KeyboardInterrupt traceback."""
+    if issubclass(kind, KeyboardInterrupt):
+        sys.stderr.write("interrupted\n")
+        sys.stderr.flush()
+        os._exit(130)
+    sys.__excepthook__(kind, value, tb)
+
+
+# A command: ``python -m mip_mj.X`` imports this package while ``sys.argv[0]`` is still "-m",
+# the ``mip-mj`` script runs as itself. A program that imports the package keeps its own hook.
+if sys.argv and (sys.argv[0] == "-m" or os.path.basename(sys.argv[0]) == "mip-mj"):
+    sys.excepthook = _interrupted_while_starting
 
 
 def lazy_exports(package: str, exports: dict[str, tuple[str, ...]]):

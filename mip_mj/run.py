@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from mip_mj import scenario as scenario_mod
 from mip_mj.analysis.stability import law_of
@@ -16,7 +15,7 @@ from mip_mj.cli import options, preflight
 from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.controllers import Controller
 from mip_mj.errors import RunFailedError, ScenarioError, one_line
-from mip_mj.logs.recording import run_logged
+from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.scenario import Scenario
 from mip_mj.sim.episode import simulate
 from mip_mj.sim.setup import make_controller
@@ -43,17 +42,19 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller]:
+def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller, Outputs]:
     """Load, override and check the scenario and the seed, compile its model, check its sizes
-    and design its controller, before any run (what cannot be made is bad input)."""
+    and design its controller, before any run (what cannot be made is bad input); with the
+    logs it will write (none for ``--compare``)."""
     limits = options.apply(args)
     overrides = list(args.set) + (["logging.npz=true"] if args.npz else [])
     if args.seed is not None:
         overrides.append(f"seed={args.seed}")
     sc = scenario_mod.load(args.scenario, overrides)
-    mcap, rerun = sc.logging.mcap and not args.no_mcap, sc.logging.rerun and not args.no_rerun
-    return sc, preflight.check(sc, limits, mcap and not args.compare, rerun and not args.compare,
-                               streamed=not args.compare)
+    logged = not args.compare
+    outputs = Outputs.of(sc, args.out, no_mcap=args.no_mcap or not logged, no_rerun=args.no_rerun or not logged)
+    preflight.check(sc, limits, mcap=outputs.mcap, rerun=outputs.rerun, streamed=logged)
+    return sc, preflight.design(sc), outputs
 
 
 def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
@@ -79,16 +80,14 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
 @command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> int:
     args = parse_args(argv, prog)
-    sc, ctrl = prepare(args)
+    sc, ctrl, outputs = prepare(args)
     if args.compare:
         return compare(sc, [n.strip() for n in args.compare.split(",") if n.strip()], args.json)
     analysis = preflight.announce(sc, ctrl, quiet=args.json)
-    out_dir = Path(args.out or sc.logging.out)
     try:
-        traj, outcome, record = run_logged(sc, out_dir, sc.logging.mcap and not args.no_mcap,
-                                           sc.logging.rerun and not args.no_rerun, controller=ctrl)
+        traj, outcome, record = run_logged(sc, outputs, controller=ctrl)
     except Exception as e:  # the episode itself ends with a status; this is the disk or the writers
-        raise RunFailedError(f"cannot write logs in {out_dir}: {one_line(e)} (no unfinished file left)") from e
+        raise RunFailedError(f"cannot write logs in {outputs.folder}: {one_line(e)} (no unfinished file left)") from e
     record["analysis"] = analysis
     print(json.dumps(record, indent=2) if args.json else text(record))
     if traj.status == "interrupted":

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-import mip_mj.foxglove
 from mip_mj import run
 from mip_mj.logs import mcap as mcap_log
+from mip_mj.logs.foxglove_scene import LAYOUT
 from mip_mj.logs.mcap.reader import protobuf_class
 from mip_mj.robot.params import TABLE1
 
@@ -98,7 +98,7 @@ def test_log_time_is_the_wall_clock_start_plus_simulation_time(log_file):
 
 
 def test_the_shipped_layout_plots_fields_the_log_has(log_file):
-    layout = json.loads(mip_mj.foxglove.LAYOUT.read_text())
+    layout = json.loads(LAYOUT.read_text())
     log = mcap_log.read(log_file[0])
     panels = layout["configById"]
     three_d = [c for k, c in panels.items() if k.startswith("3D!")]

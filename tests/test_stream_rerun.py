@@ -12,7 +12,7 @@ from mip_mj import replay
 from mip_mj.errors import StopSignalError
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import rerun as rerun_log
-from mip_mj.logs.recording import run_logged
+from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.logs.rerun_series import ChangePoints, SeriesStream
 from mip_mj.scenario import load
 from mip_mj.sim.episode import simulate
@@ -96,7 +96,7 @@ def logged(tmp_path_factory):
     out = tmp_path_factory.mktemp("stream")
     with pytest.MonkeyPatch.context() as mp:
         spy = Spy(mp)
-        traj, _outcome, record = run_logged(load("disturbance", SETS), out, mcap=True, rerun=True)
+        traj, _outcome, record = run_logged(load("disturbance", SETS), Outputs(out))
     files = {Path(f).suffix: Path(f) for f in record["files"]}
     return traj, files, spy
 

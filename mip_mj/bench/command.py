@@ -36,7 +36,7 @@ from mip_mj.bench.sweep import sweep_1000, sweep_costs, sweep_lines
 from mip_mj.bench.timing import BareStep, best_of, command_wall_s, cpu_name, first_run_s, paired
 from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.logs import log_process
-from mip_mj.logs.recording import run_logged
+from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.robot.linear import simulate_linear, state_space
 from mip_mj.robot.plant import MODEL_PATH
 from mip_mj.scenario import Scenario, load
@@ -92,7 +92,7 @@ def _logged_s(sc: Scenario, folder: Path, logs: bool) -> float:
     log_process.wait_for_writer, log_process.last_start_s = True, 0.0
     try:
         t = time.perf_counter()
-        run_logged(sc, folder, mcap=logs, rerun=logs)
+        run_logged(sc, Outputs(folder, mcap=logs, rerun=logs))
         return time.perf_counter() - t - log_process.last_start_s
     finally:
         log_process.wait_for_writer = False
@@ -139,7 +139,7 @@ def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str,
              if not n.startswith("test") and n != "policy"]  # policy: needs a saved file
     res["closed_loop"] = {n: closed_loop(n, dur, bare) for n in names}
     res["closed_loop_python"] = {n: closed_loop(n, dur, bare, python=True) for n in names}
-    long, short = (10.0, 5.0) if quick else (60.0, 5.0)  # the disturbance starts at 4.5 s
+    long, short = (20.0, 5.0) if quick else (60.0, 5.0)  # the disturbance starts at 4.5 s
     res["run_without_logs"] = whole_run(long, short, False, bare)
     res["run_with_logs"] = whole_run(long, short, True, bare)
     res["sweep"] = sweep_costs(2 if quick else 16, bare)
@@ -151,6 +151,17 @@ def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str,
     h = sorted(bare.history)
     res["bare_over_the_run_us"] = {"min": h[0], "median": h[len(h) // 2], "max": h[-1], "loops": len(h)}
     return res
+
+
+def figure_line(label: str, v: dict[str, float], bare_median_us: float) -> str:
+    """One row of the table: µs per step, steps per second, the ratio to its own bare loop (and
+    that loop), [the ratio to the run's median bare loop]. A difference of two whole runs that
+    came out ≤ 0 is below the noise of those runs, and is said so, not printed as a cost."""
+    us = v["us_per_step"]
+    if not us > 0:
+        return f"{label:58s} {'—':>9s}  below the noise of the two runs it is the difference of (run without --quick)"
+    return (f"{label:58s} {us:9.2f} {1e6 / us:10.0f} {v['ratio_to_bare']:7.2f}"
+            f"  ({v['bare_us']:.2f})  [{us / bare_median_us:.2f}]")
 
 
 def table(r: dict[str, Any]) -> str:
@@ -175,15 +186,15 @@ def table(r: dict[str, Any]) -> str:
              ("sweep episode (robustness.yaml), one worker", r["sweep"])]
     # The second ratio: against the median of every bare loop of the run, for a figure whose own
     # bare loops a burst of load hit (then its first ratio is too low, and the two disagree).
-    lines += [f"{label:58s} {v['us_per_step']:9.2f} {1e6 / v['us_per_step']:10.0f} {v['ratio_to_bare']:7.2f}"
-              f"  ({v['bare_us']:.2f})  [{v['us_per_step'] / h['median']:.2f}]" for label, v in rows]
+    lines += [figure_line(label, v, h["median"]) for label, v in rows]
     lines += sweep_lines(r["sweep"])
     plain = on["on_us"] * h["median"] / on["off_us"]  # a plain loop (timers on), at the run's median load
+    def times(v: dict[str, float]) -> str:
+        return f"{v['us_per_step'] / plain:.2f}×" if v["us_per_step"] > 0 else "— (below the noise)"
+
     lines.append(f"against a plain mj_step loop with the bindings' timers on ({plain:.2f} µs/step at the run's "
-                 f"median load): the logged run "
-                 f"{r['run_with_logs']['us_per_step'] / plain:.2f}×, the run without logs "
-                 f"{r['run_without_logs']['us_per_step'] / plain:.2f}×, the sweep episode "
-                 f"{r['sweep']['us_per_step'] / plain:.2f}×")
+                 f"median load): the logged run {times(r['run_with_logs'])}, the run without logs "
+                 f"{times(r['run_without_logs'])}, the sweep episode {times(r['sweep'])}")
     lines += [f"python -m mip_mj.run disturbance, whole process: {r['command_wall_s']:.2f} s (warm numba cache), "
               f"{r['command_first_run_s']:.2f} s (empty cache: the first run after install)",
               f"linear model, H2-SMC, 10 s at 1 kHz: {r['linear_10s_episode_s']:.3f} s"]

@@ -16,6 +16,7 @@ import sys
 import traceback
 from collections.abc import Callable
 from enum import IntEnum
+from typing import Any, TextIO
 
 import mujoco
 
@@ -64,6 +65,38 @@ def _no_mujoco_log_file() -> None:
     mujoco.MjLogConfig.set(config)
 
 
+class _StdoutWhoseReaderMayLeave:
+    """``sys.stdout`` while a command runs: when the reader of its pipe has gone (``| head``,
+    ``| true``), what is still printed is dropped (stdout becomes /dev/null) and the command
+    goes on to its own exit code, instead of ending in BrokenPipeError."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._reader_gone()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._reader_gone()
+
+    def _reader_gone(self) -> None:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, self._stream.fileno())
+        finally:
+            os.close(devnull)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
 def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
     """Wrap ``main(argv) -> int``: strips ``--debug`` from argv, makes SIGTERM an interrupt,
     keeps MuJoCo from writing ``MUJOCO_LOG.TXT``, and maps BadInputError → 2, RunFailedError /
@@ -80,6 +113,9 @@ def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
             previous = signal.signal(signal.SIGTERM, _on_sigterm)
         except ValueError:  # not the main thread: leave signals alone
             pass
+        stdout = sys.stdout
+        if not isinstance(stdout, _StdoutWhoseReaderMayLeave) and hasattr(stdout, "fileno"):
+            sys.stdout = _StdoutWhoseReaderMayLeave(stdout)  # type: ignore[assignment]
         try:
             return int(main(argv) if prog is None else main(argv, prog=prog))
         except SystemExit:
@@ -95,6 +131,9 @@ def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
                 os._exit(int(code))
             return int(code)
         finally:
+            if sys.stdout is not stdout:
+                sys.stdout.flush()  # what is buffered goes now, or nowhere if the reader left
+                sys.stdout = stdout
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
 

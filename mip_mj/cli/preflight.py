@@ -1,6 +1,7 @@
 """Checks made once before any episode runs, so that bad input is exit 2 with nothing
-written: the controller's design, the MuJoCo model compiled with the scenario's parameters
-and timestep, and the episode's memory and log size against their limits.
+written: the episode's memory and log size against their limits and the MuJoCo model compiled
+with the scenario's parameters and timestep (:func:`check`); the controller's design
+(:func:`design`, which returns it); and what the sampled-data analysis predicts (:func:`announce`).
 """
 
 from __future__ import annotations
@@ -116,10 +117,9 @@ def announce(sc: Scenario, ctrl: Controller, quiet: bool = False) -> str | None:
     return line
 
 
-def check(sc: Scenario, limits: Limits, mcap: bool = True, rerun: bool = True,
-          streamed: bool = False) -> Controller:
-    """Everything checked before the episode: sizes (``streamed``: see :func:`estimate`), the
-    model, the controller (built once)."""
+def check(sc: Scenario, limits: Limits, *, mcap: bool = True, rerun: bool = True, streamed: bool = False) -> None:
+    """What is checked before the episode, each a ScenarioError: its sizes (``mcap``, ``rerun``:
+    the logs it writes; ``streamed``: see :func:`estimate`) and its model. The controller's
+    design is checked where it is made, by :func:`design`."""
     check_size(sc, limits, mcap, rerun, streamed)
     compile_model(sc)
-    return design(sc)

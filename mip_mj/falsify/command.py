@@ -91,7 +91,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") 
     if args.budget < 1 or args.workers < 1 or seed < 0:
         raise ScenarioError("--budget and --workers must be >= 1 and --seed >= 0")
     timeout = options.episode_timeout(args, sc)
-    ctrl = preflight.check(sc, limits)  # every episode runs this scenario's model and controller design
+    preflight.check(sc, limits)  # every episode runs this scenario's model
+    ctrl = preflight.design(sc)  # and its controller design
     if args.executor == "ray":
         list(run_ray(sc, [], args.ray_address))  # raises ScenarioError when Ray is missing; starts it
     out = Path(args.out or Path("falsify") / f"{sc.name}_{seed}")

@@ -2,9 +2,15 @@
 (world floor, chassis, each wheel) holding its visual geoms as cubes and cylinders, in the
 frames ``/tf`` moves (``world``, ``chassis``, ``right_wheel``, ``left_wheel``), so Foxglove's
 3D panel draws the robot driving and tilting. Sizes in m, poses relative to the body frame.
+
+:data:`LAYOUT` is the Foxglove layout shipped with the package (a 3D panel following the chassis,
+plots of x, φ, the wheel torques and the sliding variable):
+``python -c "from mip_mj.logs.foxglove_scene import LAYOUT; print(LAYOUT)"`` prints its path.
 """
 
 from __future__ import annotations
+
+from importlib.resources import files
 
 import mujoco
 from foxglove.messages import (
@@ -22,6 +28,8 @@ from foxglove.messages import (
 
 from mip_mj.robot.plant import WHEELS
 
+#: The Foxglove layout (import it in Foxglove: Layouts → Import from file).
+LAYOUT = files("mip_mj.logs") / "foxglove_layout.json"
 COLLISION_GROUP = 3  # collision-only geoms (the narrow tyres) are not drawn
 FLOOR_HALF = 2.0  # m, the drawn extent of the (infinite) floor plane
 #: (frame id = /tf child frame, MuJoCo body name); the floor lives in the fixed frame.

@@ -10,6 +10,7 @@ import json
 import signal
 import threading
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -68,7 +69,23 @@ class Uninterrupted:
         _stopped(caught)
 
 
-def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: MipParams | None = None,
+@dataclass(frozen=True)
+class Outputs:
+    """Which logs an episode writes, and into which folder (the ``.json`` summary always; the
+    ``.npz`` trajectory when the scenario's ``logging.npz`` asks)."""
+
+    folder: Path
+    mcap: bool = True
+    rerun: bool = True
+
+    @classmethod
+    def of(cls, sc: Scenario, folder: str | Path | None = None, no_mcap: bool = False,
+           no_rerun: bool = False) -> Outputs:
+        """The scenario's ``logging`` settings, less what a command's ``--no-mcap`` / ``--no-rerun`` turn off."""
+        return cls(Path(folder or sc.logging.out), sc.logging.mcap and not no_mcap, sc.logging.rerun and not no_rerun)
+
+
+def run_logged(sc: Scenario, outputs: Outputs, params: MipParams | None = None,
                controller: Controller | None = None) -> tuple[Trajectory, Outcome, dict]:
     """Run the episode (``params``: a given parameter set, else the scenario's draw;
     ``controller``: one already built from the scenario, else built here), streaming the
@@ -76,9 +93,10 @@ def run_logged(sc: Scenario, out_dir: Path, mcap: bool, rerun: bool, params: Mip
     Every file is written under a temporary name and renamed when complete; nothing existing
     is overwritten. The trajectory returned is whole with ``logging.npz``, else only what the
     verdict needs (:meth:`Trajectory.kept`)."""
+    out_dir = outputs.folder
     out_dir.mkdir(parents=True, exist_ok=True)
-    suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if mcap else ())
-                + ((".rrd",) if rerun else ()))
+    suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if outputs.mcap else ())
+                + ((".rrd",) if outputs.rerun else ()))
     stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
     try:
         return _write(sc, {s: stem.with_name(stem.name + s) for s in suffixes}, params, controller)

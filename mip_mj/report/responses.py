@@ -103,6 +103,13 @@ def parameter_variation(out: Path, quick: bool) -> Section:
     return Section(lines, {"fig8": numbers})
 
 
+def recovery(settling_time: float | None, window_s: float) -> str:
+    """How soon the position settles after the disturbance, or that it had not within the run."""
+    if settling_time is None:
+        return f"has not settled within the {window_s:g} s the run lasts after it"
+    return f"recovers within {fmt(settling_time)} s of the disturbance"
+
+
 def _excursion(tr: Trajectory, after: float) -> float:
     """Largest |x| [m] from time ``after`` on."""
     return float(np.abs(tr.state[tr.t >= after, 0]).max())
@@ -124,7 +131,7 @@ def disturbance_rejection(out: Path, quick: bool) -> Section:
              "torque of 1 N·m on the wheel inputs (0.5 N·m per wheel) from 4.5 s for 1 s, after balancing from a 5° "
              "tilt. Black: H₂-SMC on the robot; thin: H₂ alone; red dashed: H₂-SMC on the linear model.", "",
              f"H₂-SMC: position excursion {fmt(_excursion(trd, 4.5))} m, "
-             f"recovers within {fmt(od.metrics['position_settling_time'])} s of the disturbance; "
+             f"{recovery(od.metrics['position_settling_time'], scd.sim.duration - od.event_time)}; "
              f"H₂ alone: {fmt(_excursion(h2_alone, 4.5))} m.", "",
              "![](fig9_disturbance.png)", ""]
     return Section(lines, {"fig9": od.metrics})

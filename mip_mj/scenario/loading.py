@@ -155,7 +155,22 @@ def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scena
     for assignment in overrides:
         apply_override(doc, assignment)
     doc.setdefault("name", path.stem)
-    return validate(doc, src)
+    try:
+        return validate(doc, src)
+    except ScenarioError as e:
+        raise _blamed(e, src, overrides) from None
+
+
+def _blamed(e: ScenarioError, src: str, overrides: list[str] | tuple[str, ...]) -> ScenarioError:
+    """The error of a scenario that fails on a key one of the ``--set`` overrides wrote, as that
+    override's (the file itself may be fine); any other error as it is."""
+    text = str(e).removeprefix(f"{src}: ")
+    field = text.split(": ", 1)[0]
+    for assignment in reversed(overrides):  # the last --set of a key is the one that counts
+        key = assignment.partition("=")[0]
+        if field == key or field.startswith(key + ".") or key.startswith(field + "."):
+            return ScenarioError(f"--set {assignment}: {text} (overriding {src})")
+    return e
 
 
 def validate(doc: dict[str, Any], source: str = "<scenario>") -> Scenario:

@@ -33,7 +33,7 @@ from mip_mj import scenario as scenario_mod
 from mip_mj.cli import options, preflight
 from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.errors import ScenarioError
-from mip_mj.logs.recording import run_logged
+from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import Scenario, Sweep
 from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
@@ -107,7 +107,8 @@ def plan(args: argparse.Namespace) -> Plan:
     limits = options.apply(args)
     sc, sweep, master, n = settings(args)
     timeout = options.episode_timeout(args, sc)
-    ctrl = preflight.check(sc, limits)  # every episode runs this scenario's model and controller design
+    preflight.check(sc, limits)  # every episode runs this scenario's model
+    ctrl = preflight.design(sc)  # and its controller design
     out = Path(args.out or Path("sweeps") / f"{sc.name}_{master}")
     config = {"scenario": sc.model_dump(mode="json"), "master_seed": master, "episodes": n}
     done, held = prepare_out(out, config, args.resume)
@@ -204,7 +205,7 @@ def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: in
         if len(logged) >= 2:  # a resumed sweep logged it already
             files += logged[:2]
             continue
-        traj, _, record = run_logged(ep, folder, mcap=True, rerun=True, params=params)
+        traj, _, record = run_logged(ep, Outputs(folder), params=params)
         files += [f for f in record["files"] if f.endswith((".mcap", ".rrd"))]
         if traj.status == "interrupted":
             raise KeyboardInterrupt
