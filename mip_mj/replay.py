@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import TypeVar
 
 from mip_mj.cli.exit_codes import Exit, command
-from mip_mj.errors import RunFailedError, ScenarioError, StopSignalError, one_line
+from mip_mj.errors import RunFailedError, StopSignalError, UsageError, one_line
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs import rerun as rerun_log
 from mip_mj.logs.viewer import WebServe, run_viewer, stop_on_signals, viewer_binary
@@ -50,18 +50,18 @@ def verify_rrd(path: Path) -> str | None:
 
 
 def check_source(src: Path) -> None:
-    """ScenarioError (exit 2) unless ``src`` is a non-empty file."""
+    """UsageError (exit 2) unless ``src`` is a non-empty file."""
     if src.is_dir():
-        raise ScenarioError(f"{src}: is a directory, not an episode log (.mcap or .rrd)")
+        raise UsageError(f"{src}: is a directory, not an episode log (.mcap or .rrd)")
     if not src.is_file():
-        raise ScenarioError(f"{src}: no such file")
+        raise UsageError(f"{src}: no such file")
     if src.stat().st_size == 0:
-        raise ScenarioError(f"{src}: empty file, not an episode log")
+        raise UsageError(f"{src}: empty file, not an episode log")
 
 
 def rebuild(src: Path, rrd: Path) -> None:
     """Write the Rerun recording of the MCAP log ``src`` at ``rrd``, chunk by chunk (memory
-    stays bounded however long the episode); ScenarioError if the log is unreadable (and no
+    stays bounded however long the episode); UsageError if the log is unreadable (and no
     .rrd is left)."""
     log = mcap_log.McapLog()
     pieces = mcap_log.iter_pieces(src, log)
@@ -77,7 +77,7 @@ def rebuild(src: Path, rrd: Path) -> None:
             sink(piece)
             n, t_end = n + piece.n, float(piece.t[-1])
         if sink is None:
-            raise ScenarioError(f"{src}: cannot read as an episode log: no /mip/state samples")
+            raise UsageError(f"{src}: cannot read as an episode log: no /mip/state samples")
         sink.close()
     except BaseException:
         if sink is not None:
@@ -89,13 +89,13 @@ def rebuild(src: Path, rrd: Path) -> None:
 
 
 def _unreadable_is_bad_input(src: Path, read: Callable[[], T]) -> T:
-    """``read()``, with what a corrupt or foreign file raises as ScenarioError (exit 2)."""
+    """``read()``, with what a corrupt or foreign file raises as UsageError (exit 2)."""
     try:
         return read()
     except StopSignalError:  # SIGTERM while reading: stopping, not a bad file
         raise
     except Exception as e:  # corrupt chunks, foreign files: mcap, zstd, struct and json all raise
-        raise ScenarioError(f"{src}: cannot read as an episode log: {type(e).__name__}: {one_line(e)}") from None
+        raise UsageError(f"{src}: cannot read as an episode log: {type(e).__name__}: {one_line(e)}") from None
 
 
 @command
@@ -115,18 +115,18 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.replay") -
     src = Path(args.log)
     check_source(src)
     if not (args.save or args.web or has_display()):
-        raise ScenarioError("no display here. Use --save OUT.rrd to write the recording, or --web to serve "
+        raise UsageError("no display here. Use --save OUT.rrd to write the recording, or --web to serve "
                             f"the web viewer (then open {serve.url()}).")
     save = Path(args.save) if args.save else None
     if save is not None and save.exists():
-        raise ScenarioError(f"{save} exists; not overwriting")
+        raise UsageError(f"{save} exists; not overwriting")
     tmp_dir: Path | None = None
     try:
         with stop_on_signals():  # SIGTERM / SIGHUP while rebuilding: still clean up
             if src.suffix == ".rrd":
                 problem = verify_rrd(src)
                 if problem is not None:
-                    raise ScenarioError(f"{src}: not a valid Rerun recording: {problem}")
+                    raise UsageError(f"{src}: not a valid Rerun recording: {problem}")
                 rrd = src
                 if save is not None:
                     shutil.copyfile(src, save)

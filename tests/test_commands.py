@@ -96,3 +96,19 @@ def test_kernel_parameters_are_packed_by_name():
         layout.pack(K=K, S=S, alpha=1.0, beta=0.2, epsilon=3.0, k=4.0)  # delta missing
     with pytest.raises(ValueError, match="S has 6 values, expected 12"):
         layout.pack(K=K, S=S[0], alpha=1.0, beta=0.2, epsilon=3.0, k=4.0, delta=0.5)
+
+
+def test_a_bad_flag_is_a_usage_error_not_a_scenario_error(tmp_path):
+    import argparse
+
+    from mip_mj.cli import options
+    from mip_mj.errors import BadInputError, UsageError
+
+    args = argparse.Namespace(plugin=[], max_memory=0.0, max_log_size=10.0)
+    with pytest.raises(UsageError, match="--max-memory"):
+        options.apply(args)
+    assert issubclass(UsageError, BadInputError) and issubclass(ScenarioError, BadInputError)
+    assert issubclass(BadInputError, ValueError) and not issubclass(UsageError, ScenarioError)
+    done = subprocess.run([PY, "-m", "mip_mj.sweep", "robustness", "-n", "0", "--out", str(tmp_path / "s")],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr.strip().startswith("error: -n must be")

@@ -275,3 +275,24 @@ def test_an_installed_package_offers_controllers_by_entry_point(tmp_path, monkey
     scenario.write_text("controller: {name: test_plugin_zero, params: {bias: nope}}\n")
     assert run.main([str(scenario), "--out", str(tmp_path / "out2")]) == 2
     assert "controller.params.bias" in capsys.readouterr().err
+
+
+def test_the_readme_controller_example_balances_the_robot():
+    """The README's "bring your own controller" block, run as a user would paste it: registered,
+    named in a scenario, it holds the disturbance scenario on the MuJoCo robot."""
+    import re
+    from pathlib import Path
+
+    from mip_mj.scenario import load
+    from mip_mj.sim.episode import simulate
+    from mip_mj.verdict.outcome import evaluate
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    code = re.search(r"```python\n(.*?)```", readme, re.S).group(1)
+    try:
+        exec(compile(code, "README.md", "exec"), {"__name__": "readme_example"})
+        sc = load("disturbance", ["controller.name=mine", "controller.params={effort: 1.0}"])
+        traj = simulate(sc)
+        assert evaluate(sc, traj).success, evaluate(sc, traj).failures
+    finally:
+        controllers.unregister("mine")

@@ -194,17 +194,17 @@ def test_killed_run_loses_at_most_one_second(tmp_path):
     assert subprocess.run([RERUN, "rrd", "verify", str(out)], capture_output=True).returncode == 0
 
 
-def test_the_readme_matplotlib_example_runs(logged, tmp_path, monkeypatch):
+def test_the_logs_page_matplotlib_example_runs(logged, tmp_path, monkeypatch):
     import re
 
     import matplotlib
 
     matplotlib.use("Agg")
-    code = re.search(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
+    code = re.search(r"```python\n(.*?)```", (ROOT / "docs" / "logs.md").read_text(), re.S).group(1)
     (tmp_path / "logs").mkdir()
     (tmp_path / "logs" / "disturbance_test.mcap").write_bytes(logged[1][".mcap"].read_bytes())
     monkeypatch.chdir(tmp_path)
-    exec(compile(code, "README.md", "exec"), {})
+    exec(compile(code, "docs/logs.md", "exec"), {})
     assert (tmp_path / "disturbance.png").stat().st_size > 5000
 
 

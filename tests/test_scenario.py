@@ -111,15 +111,15 @@ def test_run_writes_unique_files_and_never_overwrites(tmp_path, capsys):
     assert len(stems) == 2 and not any(f.startswith(".") for f in files)
 
 
-def test_the_readme_example_is_a_valid_scenario_that_runs():
+def test_the_scenarios_page_example_is_a_valid_scenario_that_runs():
     import re
 
     import yaml
 
     from mip_mj.sim.episode import simulate
 
-    block = re.search(r"```yaml\n(.*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
-    sc = scenario.validate(yaml.safe_load(block), "README.md")
+    block = re.search(r"```yaml\n(.*?)```", (ROOT / "docs" / "scenarios.md").read_text(), re.S).group(1)
+    sc = scenario.validate(yaml.safe_load(block), "docs/scenarios.md")
     assert len(sc.disturbances) == 4
     tr = simulate(sc.model_copy(update={"sim": sc.sim.model_copy(update={"duration": 2.0})}))
     assert tr.status == "ok"

@@ -123,8 +123,31 @@ def bisect_scale(stable, hi: float = MAX_SCALE) -> tuple[float, bool]:
 
 def robust_margin(law: SmallSignal, base: MipParams, names: tuple[str, ...], fraction: float, dt: float,
                   delay: int = 0, seed: int = 0) -> RobustMargin:
-    """The margin of ``law`` (designed on the nominal) over the ±``fraction`` box of ``names``
-    around ``base``, sampled at ``dt`` (s) with ``delay`` periods (see the module docstring)."""
+    """The largest scaling of a parameter box on which every robot's sampled loop is stable.
+
+    Parameters
+    ----------
+    law : SmallSignal
+        The controller's linearisation, designed on the nominal robot.
+    base : MipParams
+        The nominal robot.
+    names : tuple of str
+        The Table 1 parameters the box varies.
+    fraction : float
+        The box's half-width, a fraction of each nominal value (0.25: ±25 %).
+    dt : float
+        The control period, s.
+    delay : int
+        Periods of computation delay.
+    seed : int
+        The interior search's seed (differential evolution).
+
+    Returns
+    -------
+    RobustMargin
+        ``scale`` (the box × scale stays stable; ``percent`` in %), the corners' own scale, and
+        the worst corner and worst interior robot of the box itself.
+    """
     box = Scaled(law, base, tuple(names), fraction, dt, delay)
     cap = min(MAX_SCALE, 0.99 / fraction)
     corner_scale, capped = bisect_scale(lambda s: box.worst_corner(s).robustness > 0, cap)

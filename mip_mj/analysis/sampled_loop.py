@@ -119,7 +119,24 @@ class Analysis:
 
 
 def analyse_law(law: SmallSignal, bx: Box, dt: float, delay: int = 0) -> Analysis:
-    """The modes of ``law`` in closed loop with the nominal plant and with every corner of ``bx``."""
+    """The sampled small-signal loop at nominal and on every corner of a box.
+
+    Parameters
+    ----------
+    law : SmallSignal
+        The controller's linearisation (its gain on the error, and any integrators).
+    bx : Box
+        The nominal plant and the box's corners, each ZOH-discretized (:func:`box`).
+    dt : float
+        The control period, s.
+    delay : int
+        Periods of computation delay (``sim.control_delay``), a shift register of commands.
+
+    Returns
+    -------
+    Analysis
+        The modes at nominal and on each corner (``rho``, ``failing``, ``schur``, ``worst``).
+    """
     def at(c: Corner) -> Modes:
         return modes(closed_loop(c.Phi, c.Gam, law, delay), dt)
 

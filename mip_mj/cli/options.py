@@ -9,7 +9,7 @@ import importlib
 
 from mip_mj import controllers
 from mip_mj.cli.preflight import DEFAULT_MAX_LOG_MB, DEFAULT_MAX_MEMORY_MB, Limits
-from mip_mj.errors import ScenarioError, one_line
+from mip_mj.errors import UsageError, one_line
 from mip_mj.scenario import Scenario
 
 
@@ -25,16 +25,16 @@ def add_to(p: argparse.ArgumentParser) -> None:
 
 
 def apply(args: argparse.Namespace) -> Limits:
-    """Import and allow the ``--plugin`` modules (ScenarioError when one cannot be imported);
+    """Import and allow the ``--plugin`` modules (UsageError when one cannot be imported);
     returns the size limits."""
     for module in args.plugin:
         try:
             importlib.import_module(module)
         except Exception as e:
-            raise ScenarioError(f"--plugin {module}: cannot import: {one_line(e)}") from None
+            raise UsageError(f"--plugin {module}: cannot import: {one_line(e)}") from None
     controllers.allow_plugins(args.plugin)
     if not (args.max_memory > 0 and args.max_log_size > 0):
-        raise ScenarioError("--max-memory and --max-log-size must be > 0 (MiB)")
+        raise UsageError("--max-memory and --max-log-size must be > 0 (MiB)")
     return Limits(args.max_memory, args.max_log_size)
 
 
@@ -46,8 +46,8 @@ def add_episode_timeout(p: argparse.ArgumentParser) -> None:
 
 
 def episode_timeout(args: argparse.Namespace, sc: Scenario) -> float:
-    """One episode's wall-clock limit in s (ScenarioError unless > 0)."""
+    """One episode's wall-clock limit in s (UsageError unless > 0)."""
     timeout = 300 + 20 * sc.sim.duration if args.episode_timeout is None else args.episode_timeout
     if not timeout > 0:
-        raise ScenarioError("--episode-timeout must be > 0 s")
+        raise UsageError("--episode-timeout must be > 0 s")
     return timeout

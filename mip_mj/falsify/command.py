@@ -22,7 +22,7 @@ from pathlib import Path
 from mip_mj import scenario as scenario_mod
 from mip_mj.cli import options, preflight
 from mip_mj.cli.exit_codes import Exit, command
-from mip_mj.errors import ScenarioError
+from mip_mj.errors import UsageError
 from mip_mj.falsify.outputs import write_outputs
 from mip_mj.falsify.search import Search, search, space_of
 from mip_mj.robot.params import TABLE1
@@ -89,15 +89,15 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") 
     space = space_of(sc)
     seed = sc.seed if args.seed is None else args.seed
     if args.budget < 1 or args.workers < 1 or seed < 0:
-        raise ScenarioError("--budget and --workers must be >= 1 and --seed >= 0")
+        raise UsageError("--budget and --workers must be >= 1 and --seed >= 0")
     timeout = options.episode_timeout(args, sc)
     preflight.check(sc, limits)  # every episode runs this scenario's model
     ctrl = preflight.design(sc)  # and its controller design
     if args.executor == "ray":
-        list(run_ray(sc, [], args.ray_address))  # raises ScenarioError when Ray is missing; starts it
+        list(run_ray(sc, [], args.ray_address))  # raises UsageError when Ray is missing; starts it
     out = Path(args.out or Path("falsify") / f"{sc.name}_{seed}")
     if (out / "evaluations.csv").exists() or (out / "worst.yaml").exists():
-        raise ScenarioError(f"{out} already holds a search; choose another --out")
+        raise UsageError(f"{out} already holds a search; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     preflight.announce(sc, ctrl)  # the input is good: what the analysis expects of it
 

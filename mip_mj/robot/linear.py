@@ -43,7 +43,20 @@ def coefficients(p: MipParams = NOMINAL) -> Coefficients:
 
 
 def state_space(p: MipParams = NOMINAL) -> tuple[np.ndarray, np.ndarray]:
-    """A (6×6) and B (6×2) of eq. 19."""
+    """The linear model of eq. 19, ẋ = A x + B u, about the upright.
+
+    Parameters
+    ----------
+    p : MipParams
+        The robot's parameters (Table 1 by default).
+
+    Returns
+    -------
+    A : numpy.ndarray
+        (6, 6), 1/s and 1/s² entries, on the state ``[x, ẋ, ψ, ψ̇, φ, φ̇]`` (eq. 13).
+    B : numpy.ndarray
+        (6, 2), the response to the wheel torques ``[T1, T2]`` in N·m (eqs. 21–28).
+    """
     c = coefficients(p)
     A = np.zeros((6, 6))
     A[0, 1] = A[2, 3] = A[4, 5] = 1.0
@@ -70,7 +83,20 @@ def open_loop_poles(p: MipParams = NOMINAL) -> np.ndarray:
 
 
 def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretization: x[k+1] = Φ x[k] + Γ u[k]."""
+    """Exact zero-order-hold discretization, x[k+1] = Φ x[k] + Γ u[k].
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        The continuous model (n × n, n × m).
+    dt : float
+        The hold period, s.
+
+    Returns
+    -------
+    Phi, Gamma : numpy.ndarray
+        e^{A dt} and ∫₀^dt e^{A s} ds B, from one matrix exponential (Van Loan).
+    """
     n, m = B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n], M[:n, n:] = A, B
@@ -91,8 +117,32 @@ def simulate_linear(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eq. 19 in closed loop, exact between samples (the controller's ZOH at ``dt``).
 
-    ``disturbance(t, x)`` is a matched torque (N·m, shape (2,)) added to the input after
-    saturation (eq. 36). Returns (t (N,), x (N, 6), u (N, 2)) with N = duration/dt + 1.
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        The model (:func:`state_space`).
+    controller : callable
+        ``controller(t, x, r) -> [T1, T2]`` (N·m): any :class:`mip_mj.controllers.Controller`.
+    x0 : numpy.ndarray
+        The initial state (6,), SI units and radians.
+    duration, dt : float
+        The run's length and the control period, s.
+    reference : callable, optional
+        ``reference(t) -> r`` (6,); zero when None.
+    disturbance : callable, optional
+        ``disturbance(t, x) -> w``: a matched torque (N·m, (2,)) added to the input after
+        saturation (eq. 36).
+    torque_limit : float, optional
+        Saturation of each wheel torque, N·m.
+
+    Returns
+    -------
+    t : numpy.ndarray
+        (N,) s, N = duration/dt + 1.
+    x : numpy.ndarray
+        (N, 6) the state at each sample.
+    u : numpy.ndarray
+        (N, 2) the saturated torques held from each sample, N·m.
     """
     Phi, Gam = discretize(A, B, dt)
     n = round(duration / dt)

@@ -129,8 +129,25 @@ class ListShipped(argparse.Action):
 
 
 def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
-    """Read, override and validate a scenario (a file, or a shipped scenario's name);
-    raises :class:`ScenarioError`."""
+    """Read, override and validate a scenario.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A YAML file, or a shipped scenario's name (``"disturbance"``).
+    overrides : sequence of str
+        ``key.path=value`` assignments, applied in order (``--set``).
+
+    Returns
+    -------
+    Scenario
+        The validated, frozen scenario; its ``source`` is the file it came from.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file (or the ``--set``), the key path and what is wrong.
+    """
     path = locate(path)
     src = str(path)
     try:

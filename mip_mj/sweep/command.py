@@ -32,7 +32,7 @@ from typing import IO, Any
 from mip_mj import scenario as scenario_mod
 from mip_mj.cli import options, preflight
 from mip_mj.cli.exit_codes import Exit, command
-from mip_mj.errors import ScenarioError
+from mip_mj.errors import UsageError
 from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import Scenario, Sweep
@@ -97,13 +97,13 @@ def settings(args: argparse.Namespace) -> tuple[Scenario, Sweep, int, int]:
     master = sc.seed if args.seed is None else args.seed
     n = sweep.episodes if args.n is None else args.n
     if not (1 <= n <= MAX_EPISODES) or master < 0 or args.workers < 1:
-        raise ScenarioError(f"-n must be 1 to {MAX_EPISODES:,}, --workers >= 1 and --seed >= 0")
+        raise UsageError(f"-n must be 1 to {MAX_EPISODES:,}, --workers >= 1 and --seed >= 0")
     return sc, sweep, master, n
 
 
 def plan(args: argparse.Namespace) -> Plan:
     """Load the scenario, check it (controller, model, sizes) and prepare the output folder,
-    before any worker starts (ScenarioError: bad input, nothing written)."""
+    before any worker starts (BadInputError: bad input, nothing written)."""
     limits = options.apply(args)
     sc, sweep, master, n = settings(args)
     timeout = options.episode_timeout(args, sc)
@@ -158,7 +158,7 @@ def episode_yaml(args: argparse.Namespace, index: int) -> str:
     """``--write-scenario INDEX``: that episode of the sweep as a standalone scenario."""
     sc, sweep, master, n = settings(args)
     if not 0 <= index < n:
-        raise ScenarioError(f"--write-scenario {index}: no such episode (0 to {n - 1})")
+        raise UsageError(f"--write-scenario {index}: no such episode (0 to {n - 1})")
     seed, factors = episode_seeds(master, n)[index], design(sweep, master, n)[index]
     doc = standalone_scenario(sc, sweep, seed, factors, f"{sc.name}_episode{index}")
     return scenario_yaml(doc, f"episode {index} of: mip-mj sweep {sc.source} -n {n} --seed {master}"

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from mip_mj import controllers
-from mip_mj.errors import ScenarioError
+from mip_mj.errors import UsageError
 from mip_mj.scenario import Scenario
 from mip_mj.sim.trajectory import Status
 from mip_mj.sweep.pool import run_pool
@@ -60,7 +60,7 @@ def run_ray(sc: Scenario, tasks: list[Task], address: str | None,
         import ray
         from ray.exceptions import RayError
     except ImportError:
-        raise ScenarioError("--executor ray needs Ray: pip install -e '.[ray]'") from None
+        raise UsageError("--executor ray needs Ray: pip install -e '.[ray]'") from None
     if not ray.is_initialized():
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
     if not tasks:

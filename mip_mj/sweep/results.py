@@ -21,7 +21,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from mip_mj.errors import ScenarioError
+from mip_mj.errors import UsageError
 from mip_mj.logs.files import write_atomic
 from mip_mj.robot.params import TABLE1
 from mip_mj.verdict.metrics import response_metrics
@@ -90,7 +90,7 @@ def lock(out: Path) -> IO[str]:
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         f.close()
-        raise ScenarioError(f"{out}: another sweep is running in this folder (it holds {out}/.sweep.lock)") from None
+        raise UsageError(f"{out}: another sweep is running in this folder (it holds {out}/.sweep.lock)") from None
     return f
 
 
@@ -124,21 +124,21 @@ def prepare_out(out: Path, config: dict[str, Any], resume: bool) -> tuple[dict[i
     episodes already finished there and the folder's lock (:func:`lock`), held by the caller."""
     cfg = out / "sweep.json"
     if resume and not out.is_dir():
-        raise ScenarioError(f"{out}: nothing to resume")
+        raise UsageError(f"{out}: nothing to resume")
     if not resume and (cfg.exists() or (out / "results.csv").exists()):
-        raise ScenarioError(f"{out} already holds a sweep; use --resume to continue it or another --out")
+        raise UsageError(f"{out} already holds a sweep; use --resume to continue it or another --out")
     out.mkdir(parents=True, exist_ok=True)
     held = lock(out)
     if cfg.exists() or (out / "results.csv").exists():
         if not resume:
             held.close()
-            raise ScenarioError(f"{out} already holds a sweep; use --resume to continue it or another --out")
+            raise UsageError(f"{out} already holds a sweep; use --resume to continue it or another --out")
         if json.loads(cfg.read_text()) != json.loads(json.dumps(config)):
             held.close()
-            raise ScenarioError(f"{out}/sweep.json: a different sweep (scenario, seed or -n); not resuming")
+            raise UsageError(f"{out}/sweep.json: a different sweep (scenario, seed or -n); not resuming")
         return read_journal(out), held
     if resume:
         held.close()
-        raise ScenarioError(f"{out}: nothing to resume")
+        raise UsageError(f"{out}: nothing to resume")
     write_atomic(cfg, lambda p: p.write_text(json.dumps(config, indent=2) + "\n"))
     return {}, held

@@ -111,9 +111,25 @@ def event_time(scenario: Scenario) -> float:
 
 
 def evaluate(scenario: Scenario, traj: Trajectory, law: SmallSignal | None = None) -> Outcome:
-    """Metrics of ``traj`` and the requirements of ``scenario``. ``law``: the controller's
-    small-signal law (:meth:`mip_mj.controllers.Controller.small_signal`) for the stability
-    requirement; None leaves it out (a controller without one)."""
+    """The verdict on one episode: its metrics and each requirement's robustness value.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario it ran (its ``success`` section states the requirements).
+    traj : Trajectory
+        The episode (a whole trajectory, or a streamed one's kept t, state and u).
+    law : SmallSignal, optional
+        The controller's small-signal law (``Controller.small_signal()``, or
+        :func:`mip_mj.analysis.stability.law_of`) for the stability requirement, on the
+        robot's own drawn parameters; None leaves that requirement out.
+
+    Returns
+    -------
+    Outcome
+        ``success``, ``margin`` (the smallest robustness value: ≥ 0 exactly when every
+        requirement holds), ``failures`` (one line each), the metrics and the requirements.
+    """
     t0 = event_time(scenario)
     n = traj.n
     t = traj.t[:n]

@@ -66,8 +66,26 @@ class McapLog:
 
 
 def read(path: str | Path) -> McapLog:
-    """Read a whole log; a truncated file (killed writer) yields every finished chunk and
-    ``complete=False``. A corrupt file raises (``mcap.exceptions.McapError``)."""
+    """Read a whole episode log.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        An ``.mcap`` written by ``mip_mj.run`` (or a sweep's ``worst/``).
+
+    Returns
+    -------
+    McapLog
+        ``topics`` maps each channel (``"/mip/state"``, ``"/mip/control"``, ...) to its fields
+        as numpy columns, ``t`` the simulation time in s; ``metadata`` the run's records;
+        ``complete`` False for a truncated file (a killed writer), which yields every chunk
+        it finished.
+
+    Raises
+    ------
+    mcap.exceptions.McapError
+        A corrupt file.
+    """
     walked, parts = Scan(), []
     with open(path, "rb") as f:
         for view in scan(f, walked):
