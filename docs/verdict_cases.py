@@ -29,7 +29,7 @@ from scipy.signal import welch
 
 from mip_mj.analysis.stability import law_of
 from mip_mj.scenario import load
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 from mip_mj.sim.setup import make_controller
 from mip_mj.verdict.oscillation import detrended, tail_start
 from mip_mj.verdict.outcome import evaluate, event_time

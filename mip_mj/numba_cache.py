@@ -2,7 +2,7 @@
 compiled code is built from.
 
 numba keys a cached function on its own file only: ``run_chunk`` (``compiled_loop.py``)
-inlines the control laws (``controllers/kernels.py``) and the state read
+inlines the control laws (``controllers/kernels.py``), the step (``sim/step.py``) and the state read
 (``plant_kernel.py``), so a change there — an upgrade, an edit — would otherwise keep
 running the old machine code. Those modules compile with :func:`cached_njit`, which points
 numba at this folder for their functions only (numba fixes a function's cache folder when it
@@ -22,7 +22,8 @@ from typing import Any
 import numba
 
 #: The modules whose source the cached machine code is compiled from.
-SOURCES = ("mip_mj.sim.compiled_loop", "mip_mj.robot.plant_kernel", "mip_mj.sim.native", "mip_mj.controllers.kernels")
+SOURCES = ("mip_mj.sim.compiled_loop", "mip_mj.sim.step", "mip_mj.robot.plant_kernel", "mip_mj.sim.native",
+           "mip_mj.controllers.kernels")
 
 
 def _origin(module: str) -> Path:

@@ -14,6 +14,13 @@ from mip_mj.scenario.windows import Window
 
 DPI = 150
 LETTERS = "abcdefghijklmnop"
+#: One meaning per colour in every figure: the MuJoCo robot of the figure's own run (or the
+#: first, featured run of an overlay) is black, the linear model (eq. 19) red and dashed; other
+#: runs take :data:`RUN_COLOURS`, which leave both out.
+ROBOT = {"color": "k", "lw": 1.6, "ls": "-"}
+LINEAR = {"color": "tab:red", "lw": 1.2, "ls": "--"}
+RUN_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
+               "tab:olive", "tab:cyan")
 
 
 def pyplot() -> Any:
@@ -51,20 +58,29 @@ def shade(ax: Any, windows: Sequence[Window], label: bool = False) -> None:
             ax.axvline(w.start, color="0.6", lw=2, **kw)
 
 
-def robust_ylim(ax: Any, series: Sequence[np.ndarray], floor: float, unit: str, t: np.ndarray | None = None) -> None:
+def bulk_limits(series: Sequence[np.ndarray], floor: float) -> tuple[float, float] | None:
     """Y limits around the bulk of ``series`` (0.1–99.9 percentiles, so a one-sample spike
-    does not set the scale), never narrower than ±``floor`` around the middle (rounding
-    noise stays flat); a clipped peak is annotated with its value and time."""
+    does not set the scale), never narrower than ±``floor`` around the middle; None if empty."""
     v = np.concatenate([np.asarray(s, float).ravel() for s in series])
     v = v[np.isfinite(v)]
     if v.size == 0:
-        return
+        return None
     lo, hi = np.percentile(v, [0.1, 99.9])
     span = hi - lo
     lo = v.min() if v.min() >= lo - 0.5 * span else lo  # extremes near the bulk are data, not spikes
     hi = v.max() if v.max() <= hi + 0.5 * span else hi
     mid, half = (lo + hi) / 2, max((hi - lo) / 2 * 1.1, floor)
-    ax.set_ylim(mid - half, mid + half)
+    return mid - half, mid + half
+
+
+def robust_ylim(ax: Any, series: Sequence[np.ndarray], floor: float, unit: str, t: np.ndarray | None = None) -> None:
+    """Y limits around the bulk of ``series`` (:func:`bulk_limits`: rounding noise stays flat);
+    with ``t``, a clipped peak is annotated with its value and time."""
+    limits = bulk_limits(series, floor)
+    if limits is None:
+        return
+    ax.set_ylim(*limits)
+    mid, half = (limits[0] + limits[1]) / 2, (limits[1] - limits[0]) / 2
     if t is None:
         return
     for s in series:

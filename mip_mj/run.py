@@ -17,7 +17,7 @@ from mip_mj.controllers import Controller
 from mip_mj.errors import RunFailedError, ScenarioError, one_line
 from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.scenario import Scenario
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 from mip_mj.sim.setup import make_controller
 from mip_mj.sim.trajectory import Status
 from mip_mj.verdict.outcome import evaluate

@@ -9,9 +9,11 @@ from mip_mj import controllers
 from mip_mj.robot.plant import compile_model
 from mip_mj.scenario import validate
 from mip_mj.sim import compiled_loop, native
-from mip_mj.sim.episode import Episode, python_stepper, run, simulate
+from mip_mj.sim.episode import Episode
+from mip_mj.sim.loop import python_stepper, run, simulate
+from mip_mj.sim.samples import KEPT_FIELDS, LOG_ONLY_FIELDS, WINDOW_FIELDS, Keep
 from mip_mj.sim.setup import make_controller
-from mip_mj.sim.trajectory import ARRAY_FIELDS, KEPT_FIELDS, LOG_ONLY_FIELDS, WINDOW_FIELDS
+from mip_mj.sim.trajectory import ARRAY_FIELDS
 
 BUILT_IN = ("h2", "h2smc", "smc", "pid", "ibsmc", "optimal_smc")
 
@@ -104,7 +106,7 @@ def test_a_verdict_only_episode_keeps_what_its_verdict_reads_bit_for_bit(case, p
         monkeypatch.setenv(compiled_loop.PYTHON_LOOP_ENV, "1")
     sc = VERDICT_CASES[case]()
     whole = simulate(sc)
-    ep = Episode(sc, verdict_only=True)
+    ep = Episode(sc, keep=Keep.VERDICT)
     lean = run(ep, make_controller(sc))
     assert (lean.status, lean.reason, lean.n) == (whole.status, whole.reason, whole.n)
     for f in KEPT_FIELDS:
@@ -112,7 +114,7 @@ def test_a_verdict_only_episode_keeps_what_its_verdict_reads_bit_for_bit(case, p
     assert all(len(getattr(lean, f)) == 0 for f in WINDOW_FIELDS)
     assert all(len(getattr(ep.traj, f)) == 1 for f in LOG_ONLY_FIELDS)
     with pytest.raises(ValueError, match="verdict-only"):
-        run(Episode(sc, verdict_only=True), make_controller(sc), sink=lambda chunk: None)
+        run(Episode(sc, keep=Keep.VERDICT), make_controller(sc), sink=lambda chunk: None)
 
 
 def test_controller_state_after_the_compiled_episode_equals_the_python_one(monkeypatch):

@@ -14,7 +14,7 @@ from mip_mj.controllers.smc import UnitVectorSMC
 from mip_mj.robot.linear import simulate_linear, state_space
 from mip_mj.robot.paper import PAPER_K
 from mip_mj.scenario import validate
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 
 A, B = state_space()
 DT = 0.001
@@ -284,7 +284,7 @@ def test_the_readme_controller_example_balances_the_robot():
     from pathlib import Path
 
     from mip_mj.scenario import load
-    from mip_mj.sim.episode import simulate
+    from mip_mj.sim.loop import simulate
     from mip_mj.verdict.outcome import evaluate
 
     readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()

@@ -13,7 +13,7 @@ from mip_mj.logs import npz as npz_log
 from mip_mj.robot.plant import compile_model
 from mip_mj.scenario import validate
 from mip_mj.sim.disturbance import Disturbances
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 
 
 class NanController(controllers.Controller):

@@ -20,7 +20,7 @@ from mip_mj import controllers, replay, run, sweep
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.scenario import load
 from mip_mj.scenario.loading import parse_value
-from mip_mj.sim import compiled_loop, episode
+from mip_mj.sim import compiled_loop, loop
 from mip_mj.sweep import command as sweep_command
 from mip_mj.sweep.results import COLUMNS
 
@@ -182,7 +182,7 @@ def test_an_interrupt_before_the_first_sample_keeps_the_initial_state(tiny, tmp_
 
         return advance
 
-    monkeypatch.setattr(episode, "python_stepper", interrupted)
+    monkeypatch.setattr(loop, "python_stepper", interrupted)
     monkeypatch.setenv(compiled_loop.PYTHON_LOOP_ENV, "1")
     assert run.main([str(tiny), "--out", str(tmp_path)]) == 130
     assert "Traceback" not in capsys.readouterr().err

@@ -10,7 +10,7 @@ from mip_mj.report.figures import control_figure, overlay_figure, states_figure
 from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import load
 from mip_mj.scenario.windows import disturbance_windows
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 from mip_mj.sweep.figures import write_figures
 
 

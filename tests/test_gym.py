@@ -16,7 +16,7 @@ from mip_mj import scenario as scenario_mod
 from mip_mj.gym import RewardWeights, controller_policy
 from mip_mj.logs import npz
 from mip_mj.scenario.draws import episode_params
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 from mip_mj.sim.setup import make_controller
 from mip_mj.sim.trajectory import ARRAY_FIELDS
 from mip_mj.verdict.outcome import evaluate

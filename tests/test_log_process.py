@@ -19,7 +19,7 @@ import numpy as np
 from mip_mj.logs import log_process
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.scenario import load
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 RERUN = str(Path(sys.executable).with_name("rerun"))

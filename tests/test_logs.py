@@ -14,7 +14,7 @@ from mip_mj import replay, run
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.robot.state import STATE_NAMES
 from mip_mj.scenario import load
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 RERUN = str(Path(sys.executable).with_name("rerun"))
@@ -153,7 +153,7 @@ def test_replay_without_display_says_what_to_do(logged, capsys, monkeypatch):
 KILLED = textwrap.dedent("""
     import sys
     from pathlib import Path
-    from mip_mj.sim.episode import simulate
+    from mip_mj.sim.loop import simulate
     from mip_mj.logs.mcap import McapSink
     from mip_mj.scenario import load
     sc = load(sys.argv[1], ["sim.duration=60"])

@@ -18,7 +18,7 @@ from mip_mj.logs.mcap.protobuf import FlatLayout, descriptor_set, varint
 from mip_mj.logs.mcap.reader import protobuf_class
 from mip_mj.robot.state import STATE_NAMES
 from mip_mj.scenario import load
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 
 EDGES = [0, 1, 127, 128, 300, 16383, 16384, 999_999_999, 1_797_134_349, 2**35, 2**63 - 1]
 

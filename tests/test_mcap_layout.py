@@ -15,7 +15,7 @@ from mcap_numpy_chunk import NumpySink  # tests/ is on sys.path (pytest, rootdir
 
 from mip_mj.logs.mcap.writer import McapSink
 from mip_mj.scenario import load
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 
 #: an origin that float64 cannot hold to the nanosecond (as a wall-clock origin is)
 ORIGIN_NS = 1_800_000_000 * 10**9 + 123

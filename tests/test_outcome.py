@@ -111,7 +111,7 @@ def test_a_pulse_that_ends_late_leaves_its_transient_out_of_the_tail(capsys, tmp
 
 def test_the_tilt_robustness_is_signal_temporal_logic_robustness_normalized():
     rtamt = pytest.importorskip("rtamt")
-    from mip_mj.sim.episode import simulate
+    from mip_mj.sim.loop import simulate
     from mip_mj.verdict.outcome import evaluate
 
     for magnitude in (1.0, 3.0):  # holds at 20 deg, and a bound of 6 deg that fails

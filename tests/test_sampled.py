@@ -12,7 +12,8 @@ from mip_mj.controllers import SmallSignal
 from mip_mj.controllers.smc import SAMPLING_AWARE_BOUNDARY_LAYER
 from mip_mj.robot.linear import state_space
 from mip_mj.scenario import load
-from mip_mj.sim.episode import Episode, simulate
+from mip_mj.sim.episode import Episode
+from mip_mj.sim.loop import simulate
 from mip_mj.sim.setup import make_controller
 from mip_mj.verdict.metrics import total_variation_rate
 

@@ -116,7 +116,7 @@ def test_the_scenarios_page_example_is_a_valid_scenario_that_runs():
 
     import yaml
 
-    from mip_mj.sim.episode import simulate
+    from mip_mj.sim.loop import simulate
 
     block = re.search(r"```yaml\n(.*?)```", (ROOT / "docs" / "scenarios.md").read_text(), re.S).group(1)
     sc = scenario.validate(yaml.safe_load(block), "docs/scenarios.md")

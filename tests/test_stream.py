@@ -7,9 +7,11 @@ import pytest
 from mip_mj.scenario import validate
 from mip_mj.scenario.draws import Seeds
 from mip_mj.sim import compiled_loop
-from mip_mj.sim.episode import Episode, simulate
+from mip_mj.sim.episode import Episode
+from mip_mj.sim.loop import simulate
+from mip_mj.sim.samples import KEPT_FIELDS, WINDOW_FIELDS
 from mip_mj.sim.setup import make_controller
-from mip_mj.sim.trajectory import ARRAY_FIELDS, KEPT_FIELDS, WINDOW_FIELDS, Trajectory
+from mip_mj.sim.trajectory import ARRAY_FIELDS, Trajectory
 
 MIXED = (  # a pulse off the control grid, wheel noise (drawn in the table or the loop), a yaw impulse
     {"target": "wheel_torque", "shape": "pulse", "magnitude": 0.3, "start": 0.2013, "duration": 0.3},
@@ -95,13 +97,15 @@ def test_the_window_of_a_long_streamed_episode_stays_one_chunk():
     def sink(c):
         r = record["traj"]
         seen.append((c.start, c.n, {f: getattr(r, f).shape[0] for f in ARRAY_FIELDS}))
+        record["last_pose"] = c.qpos[0].copy()
 
     result = simulate(sc, sink=sink, stream=True, on_model=lambda m, traj: record.update(traj=traj))
     assert result.status == "ok" and result.n == 120_001 and len(seen) == 121
     for start, n, rows in seen:
         assert n == (1000 if start < 120_000 else 1)
         assert all(rows[f] == 1000 for f in WINDOW_FIELDS) and all(rows[f] == 120_001 for f in KEPT_FIELDS)
-    assert record["traj"].window_offset == 120_000
+    # the window rolled to the last chunk (sample 120 000): its row 0 holds that chunk's first pose
+    assert seen[-1][0] == 120_000 and np.array_equal(record["traj"].qpos[0], record["last_pose"])
 
 
 def test_short_episodes_are_not_windowed_and_the_gym_episode_holds_everything():
@@ -119,7 +123,7 @@ def test_preflight_counts_a_streamed_run_by_what_it_keeps_and_an_npz_run_whole()
     from mip_mj.errors import ScenarioError
 
     hour = ["disturbance", "--set", "sim.duration=3600", "--max-memory", "1500", "--out", "/nonexistent"]
-    sc, _ctrl = run.prepare(run.parse_args(hour, "run"))  # fits: ~950 MiB estimated
+    sc, _ctrl, _outputs = run.prepare(run.parse_args(hour, "run"))  # fits: ~950 MiB estimated
     est = preflight.estimate(sc, streamed=True)
     assert est.memory_b == preflight.BASE_MEMORY_B + 3_600_001 * preflight.STREAMED_PER_SAMPLE_B < 1 << 30
     assert preflight.estimate(sc).memory_b > 3 * (1 << 30)  # held whole (a sweep's episode): refused

@@ -15,7 +15,7 @@ from mip_mj.logs import rerun as rerun_log
 from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.logs.rerun_series import ChangePoints, SeriesStream
 from mip_mj.scenario import load
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 #: A position step and the 1 N·m pulse (4.5–5.5 s) in 7 s, chunks of 1 s.

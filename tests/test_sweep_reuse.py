@@ -10,7 +10,8 @@ import pytest
 from mip_mj.robot.plant import MODEL_PATH
 from mip_mj.scenario import load
 from mip_mj.scenario.draws import episode_params
-from mip_mj.sim.episode import Episode, simulate
+from mip_mj.sim.episode import Episode
+from mip_mj.sim.loop import simulate
 from mip_mj.sim.setup import DataCache
 from mip_mj.sim.trajectory import ARRAY_FIELDS
 

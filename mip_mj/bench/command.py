@@ -42,7 +42,7 @@ from mip_mj.robot.plant import MODEL_PATH
 from mip_mj.scenario import Scenario, load
 from mip_mj.scenario.draws import episode_params
 from mip_mj.sim import compiled_loop
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 from mip_mj.sim.setup import make_controller
 
 DISTURBANCE, NOMINAL = "disturbance", "nominal"  # shipped scenarios

@@ -26,7 +26,9 @@ from mip_mj.bench.timing import BareStep, best_of
 from mip_mj.robot.plant import model_spec
 from mip_mj.scenario import Scenario, Sweep, load
 from mip_mj.sim import compiled_loop
-from mip_mj.sim.episode import Episode, simulate
+from mip_mj.sim.episode import Episode
+from mip_mj.sim.loop import simulate
+from mip_mj.sim.samples import Keep
 from mip_mj.sim.setup import DataCache, make_controller
 from mip_mj.sweep import task
 from mip_mj.sweep.designs import episode_scenario, episode_seeds
@@ -77,7 +79,7 @@ def episode_parts(sc: Scenario, seeds: list[int], bare: BareStep, repeat: int = 
                 lap("draw")
                 model_spec(params).compile()
                 lap("model_compile")
-                episodes.append((ep_sc, Episode(ep_sc, params, seed, data_cache=cache, verdict_only=True)))
+                episodes.append((ep_sc, Episode(ep_sc, params, seed, keep=Keep.VERDICT, data_cache=cache)))
                 lap("episode_setup")
             for ep_sc, ep in episodes:
                 clock[0] = time.perf_counter()

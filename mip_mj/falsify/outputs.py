@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from mip_mj.falsify.search import Search, failed
+from mip_mj.plotting import pyplot, save
 from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import Scenario, Sweep
 from mip_mj.sweep.results import write_csv, write_summary
@@ -19,11 +20,7 @@ from mip_mj.sweep.statistics import margin
 
 def convergence_figure(result: Search, path: Path, title: str) -> Path:
     """Each episode's margin and the smallest so far, over the episodes evaluated."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     rows = sorted(result.rows, key=lambda r: r["index"])
     n = np.arange(1, len(rows) + 1)
     m = np.array([margin(r) for r in rows])
@@ -35,10 +32,9 @@ def convergence_figure(result: Search, path: Path, title: str) -> Path:
     ax.axhline(0.0, c="0.5", lw=0.8, ls="--")
     ax.set(xlabel="episodes evaluated [count]", ylabel="robustness margin [1] (< 0 fails, ≤ −1 falls)",
            title=title)
-    ax.legend(fontsize=7, loc="upper right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    # the legend below the axes: inside, it covered points wherever the search put them
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3, frameon=False)
+    save(fig, path)
     return path
 
 

@@ -1,7 +1,7 @@
 """One episode with its log files: the MCAP and the Rerun recording streamed while it runs,
 then the optional .npz trajectory and the .json summary, each written under a temporary
 name and renamed when complete, never over an existing file. Without the .npz the episode
-is streamed (:func:`mip_mj.sim.episode.simulate` ``stream``): its memory stays bounded."""
+is streamed (:func:`mip_mj.sim.loop.simulate` ``stream``): its memory stays bounded."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from mip_mj.robot.params import MipParams
 from mip_mj.scenario import Scenario
 from mip_mj.scenario.draws import episode_params
 from mip_mj.scenario.windows import disturbance_windows
-from mip_mj.sim.episode import ChunkSink, simulate
+from mip_mj.sim.loop import ChunkSink, simulate
 from mip_mj.sim.setup import make_controller
 from mip_mj.sim.trajectory import Trajectory
 from mip_mj.verdict.outcome import Outcome, evaluate

@@ -1,5 +1,5 @@
 """Episode recordings for the Rerun viewer (``.rrd``), streamed chunk by chunk while the
-episode runs (:class:`RerunSink`, a chunk sink of :func:`mip_mj.sim.episode.simulate`).
+episode runs (:class:`RerunSink`, a chunk sink of :func:`mip_mj.sim.loop.simulate`).
 
 Entities: ``/world`` holds the robot in 3D, its shapes taken from the compiled model's
 visual geoms (a changed model shows changed), posed by ``/world/chassis`` and its wheel

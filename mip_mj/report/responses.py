@@ -17,7 +17,7 @@ from mip_mj.robot.paper import PAPER_TABLE2
 from mip_mj.robot.params import NOMINAL, TABLE1
 from mip_mj.scenario import load
 from mip_mj.scenario.windows import disturbance_windows
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 from mip_mj.sim.trajectory import Status, Trajectory
 from mip_mj.verdict.outcome import evaluate
 from mip_mj.verdict.summary import fmt

@@ -16,7 +16,7 @@ from mip_mj.analysis.sampled_loop import Analysis, analyse_law, box
 from mip_mj.report.markdown import Section, md_table
 from mip_mj.report.runs import controller_overrides
 from mip_mj.scenario import Scenario, load
-from mip_mj.sim.episode import simulate
+from mip_mj.sim.loop import simulate
 from mip_mj.sim.setup import make_controller
 from mip_mj.sim.trajectory import Status
 from mip_mj.sweep.designs import design, episode_scenario, episode_seeds

@@ -136,6 +136,12 @@ class Disturbance(_Strict):
             raise ValueError("direction must be non-zero")
         return self
 
+    def lasts(self) -> float | None:
+        """How long it acts from ``start``, s: 0 for an impulse (an instant), None for one that
+        acts to the end (a step, noise without a duration). The one statement of its timing:
+        the loop's physics-step windows and the figures' and the viewer's shading both use it."""
+        return 0.0 if self.shape == "impulse" else self.duration
+
 
 class Actuator(_Strict):
     torque_limit: PositiveFloat = 2.5  # N·m per wheel, symmetric

@@ -9,6 +9,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from mip_mj.scenario.schema import Disturbance
+
 
 @dataclass(frozen=True)
 class Window:
@@ -20,15 +22,16 @@ class Window:
 UNITS = {"wheel_torque": "N·m", "body_torque": "N·m", "body_force": "N"}
 
 
-def disturbance_windows(disturbances: Iterable[Any], duration: float) -> list[Window]:
-    """The windows of a scenario's disturbances (pydantic records or their JSON dicts)."""
+def disturbance_windows(disturbances: Iterable[Disturbance | dict[str, Any]], duration: float) -> list[Window]:
+    """The windows of a scenario's disturbances (records, or their JSON dicts from a log's
+    metadata), each ended as :meth:`Disturbance.lasts` says, within the episode's ``duration`` (s)."""
     out = []
     for d in disturbances:
-        d = d if isinstance(d, dict) else d.model_dump(mode="json")
-        if d["shape"] == "noise":
+        d = Disturbance.model_validate(d) if isinstance(d, dict) else d
+        if d.shape == "noise":
             continue
-        unit = UNITS[d["target"]] + ("·s" if d["shape"] == "impulse" else "")
-        end = {"pulse": d["start"] + (d.get("duration") or 0.0), "impulse": d["start"]}.get(d["shape"], duration)
-        out.append(Window(float(d["start"]), float(min(end, duration)),
-                          f"{d['target']} {d['shape']} {d['magnitude']:g} {unit}"))
+        unit = UNITS[d.target] + ("·s" if d.shape == "impulse" else "")
+        lasts = d.lasts()
+        end = duration if lasts is None else d.start + lasts
+        out.append(Window(float(d.start), float(min(end, duration)), f"{d.target} {d.shape} {d.magnitude:g} {unit}"))
     return out

@@ -1,7 +1,9 @@
 """The simulation loop: one episode of a scenario on the MuJoCo robot.
 
-:mod:`.episode` builds it (model, controller, disturbances, buffers) and runs it, on the
-compiled loop (:mod:`.compiled_loop`) or the Python one; :mod:`.step` is what one control step
-does, written once for both; :mod:`.setup` the controller design and the reused MjData;
-:mod:`.disturbance` the scenario's disturbances as arrays; :mod:`.trajectory` the record it
-returns; :mod:`.native` MuJoCo's C functions called from compiled code."""
+:mod:`.episode` is one episode, advanced a control period at a time (observe, act);
+:mod:`.step` what one control step does, written once for every loop; :mod:`.loop` drives an
+episode to its end (:func:`~mip_mj.sim.loop.simulate`), on the compiled loop
+(:mod:`.compiled_loop`) or the Python stepper; :mod:`.samples` where its samples go, as much of
+them as it keeps; :mod:`.trajectory` the record it returns; :mod:`.setup` the robot compiled,
+the controller designed and the reused MjData; :mod:`.disturbance` the scenario's disturbances
+on the model; :mod:`.native` MuJoCo's C functions called from compiled code."""

@@ -227,7 +227,7 @@ def acted_on(ep: LoopEpisode) -> tuple[int, np.ndarray]:
 def stepper(ep: LoopEpisode, pl: Plan) -> Callable[[int], bool]:
     """``advance(k_stop)``: run ``ep`` through :func:`run_chunk` up to sample ``k_stop`` (or its
     end); False once it has ended, as the Python loop would have ended it. The caller
-    (:func:`mip_mj.sim.episode.simulate`) calls its sink, and rolls a streamed episode's window,
+    (:func:`mip_mj.sim.loop.simulate`) calls its sink, and rolls a streamed episode's window,
     between chunks; a chunk never passes the window's end."""
     m, d, traj = ep.model, ep.data, ep.traj
     body, dofs = acted_on(ep)

@@ -33,15 +33,13 @@ class Disturbances:
                     int(model.jnt_dofadr[model.joint("left_wheel").id]))
         self.windows: list[tuple[int, int, float]] = []  # (on, off, amplitude) in physics steps
         for d in items:
-            on = round(d.start / dt)
-            if d.shape == "impulse":
-                off, amp = on + 1, d.magnitude / dt
-            elif d.shape == "pulse":
-                off, amp = on + max(1, round(d.duration / dt)), d.magnitude
-            elif d.duration is not None:  # noise with a duration
-                off, amp = on + max(1, round(d.duration / dt)), d.magnitude
-            else:  # step, or noise to the end
+            on, lasts = round(d.start / dt), d.lasts()
+            if lasts is None:  # to the end
                 off, amp = n_steps + 1, d.magnitude
+            elif lasts == 0:  # an impulse: its momentum over one physics step
+                off, amp = on + 1, d.magnitude / dt
+            else:
+                off, amp = on + max(1, round(lasts / dt)), d.magnitude
             self.windows.append((on, off, amp))
         self._edges = np.array(sorted({e for w in self.windows for e in w[:2]}), dtype=np.int64)
         self.value = np.zeros(len(DISTURBANCE_NAMES))  # last applied

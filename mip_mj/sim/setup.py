@@ -1,5 +1,5 @@
-"""What an episode is built from, besides its loop and its draws: the MjData it reuses, the
-reference table and the controller designed for it."""
+"""What an episode is built from, besides its loop and its draws: the robot compiled for it,
+the MjData it reuses, the reference table and the controller designed for it."""
 
 from __future__ import annotations
 
@@ -8,7 +8,20 @@ import numpy as np
 
 from mip_mj import controllers
 from mip_mj.robot.linear import state_space
+from mip_mj.robot.params import MipParams
+from mip_mj.robot.plant import MODEL_PATH, model_spec
 from mip_mj.scenario import Scenario
+
+
+def compile_robot(scenario: Scenario, params: MipParams, keep_mjcf: bool = False) -> tuple[mujoco.MjModel, str | None]:
+    """The scenario's robot compiled with ``params``, at its timestep, its motors saturating
+    at ``actuator.torque_limit`` (where the loop saturates); and its XML when ``keep_mjcf``."""
+    spec = model_spec(params, scenario.model_path() or MODEL_PATH)
+    spec.option.timestep = scenario.sim.timestep
+    limit = scenario.actuator.torque_limit
+    for actuator in spec.actuators:
+        actuator.ctrlrange = [-limit, limit]
+    return spec.compile(), spec.to_xml() if keep_mjcf else None
 
 
 class DataCache:

@@ -62,21 +62,15 @@ class Trajectory:
     model: mujoco.MjModel | None = field(default=None, repr=False)  # the compiled robot
     mjcf: str | None = field(default=None, repr=False)  # its XML, when a logger asked for it
     start: int = 0  # the episode's sample index of row 0 (a chunk handed to a log sink starts later)
-    #: Rows of the :data:`KEPT_FIELDS` before row 0 of the :data:`WINDOW_FIELDS`: 0, except in a
-    #: streamed episode's own record, whose window fields hold one chunk that rolls along.
-    window_offset: int = 0
 
     @classmethod
-    def allocate(cls, n: int, nq: int, signal_names: tuple[str, ...], window: int | None = None,
-                 log_rows: int | None = None, **fields) -> Trajectory:
-        """``n`` zero samples; the :data:`WINDOW_FIELDS` get ``window`` rows when given, and the
-        :data:`LOG_ONLY_FIELDS` among them ``log_rows`` (1: overwritten every sample)."""
-        z, w = np.zeros, n if window is None else window
-        lw = w if log_rows is None else log_rows
+    def allocate(cls, n: int, nq: int, signal_names: tuple[str, ...], **fields) -> Trajectory:
+        """``n`` zero samples of every array (``nq``: the model's generalized positions)."""
+        z = np.zeros
         return cls(
-            t=z(n), state=z((n, 6)), measured=z((w, 6)), reference=z((w, 6)), u_cmd=z((lw, 2)),
-            u=z((n, 2)), disturbance=z((lw, len(DISTURBANCE_NAMES))), signals=z((lw, len(signal_names))),
-            qpos=z((lw, nq)), signal_names=tuple(signal_names), **fields,
+            t=z(n), state=z((n, 6)), measured=z((n, 6)), reference=z((n, 6)), u_cmd=z((n, 2)),
+            u=z((n, 2)), disturbance=z((n, len(DISTURBANCE_NAMES))), signals=z((n, len(signal_names))),
+            qpos=z((n, nq)), signal_names=tuple(signal_names), **fields,
         )
 
     def truncated(self) -> Trajectory:
@@ -85,32 +79,24 @@ class Trajectory:
         arrays = {k: getattr(self, k)[:n].copy() for k in ARRAY_FIELDS}
         return Trajectory(**arrays, **{k: getattr(self, k) for k in RECORD_FIELDS})
 
-    def kept(self) -> Trajectory:
-        """The valid part of the :data:`KEPT_FIELDS` (views), the others empty (0 rows): what a
-        streamed episode returns, all that its verdict and summary read."""
-        n = self.n
-        arrays = {k: getattr(self, k)[:n] if k in KEPT_FIELDS else getattr(self, k)[:0] for k in ARRAY_FIELDS}
-        return Trajectory(**arrays, **{k: getattr(self, k) for k in RECORD_FIELDS if k != "window_offset"})
-
     @property
     def whole(self) -> bool:
-        """Whether every array holds the ``n`` samples (False: a streamed episode's :meth:`kept`)."""
-        return all(len(getattr(self, k)) >= self.n for k in WINDOW_FIELDS)
+        """Whether every array holds the ``n`` samples (False: the result of a streamed or a
+        verdict-only episode, which holds t, state and u: :meth:`mip_mj.sim.samples.Samples.result`)."""
+        return all(len(getattr(self, k)) >= self.n for k in ARRAY_FIELDS)
 
     def piece(self, i0: int, i1: int) -> Trajectory:
         """Samples ``i0:i1`` as a Trajectory of views (no copy): ``n = i1 - i0``, ``start`` the
         episode's index of row ``i0``. What a log sink receives, one chunk at a time."""
-        w = self.window_offset
-        arrays = {k: getattr(self, k)[i0:i1] if k in KEPT_FIELDS else getattr(self, k)[i0 - w:i1 - w]
-                  for k in ARRAY_FIELDS}
-        fields = {k: getattr(self, k) for k in RECORD_FIELDS if k not in ("n", "start", "window_offset")}
+        arrays = {k: getattr(self, k)[i0:i1] for k in ARRAY_FIELDS}
+        fields = {k: getattr(self, k) for k in RECORD_FIELDS if k not in ("n", "start")}
         return Trajectory(**arrays, **fields, n=i1 - i0, start=self.start + i0)
 
     @classmethod
     def concatenate(cls, pieces: list[Trajectory]) -> Trajectory:
         """Consecutive pieces (of one episode) as one new Trajectory, starting where the first does."""
         arrays = {k: np.concatenate([getattr(p, k)[: p.n] for p in pieces]) for k in ARRAY_FIELDS}
-        fields = {k: getattr(pieces[0], k) for k in RECORD_FIELDS if k not in ("n", "window_offset")}
+        fields = {k: getattr(pieces[0], k) for k in RECORD_FIELDS if k != "n"}
         return cls(**arrays, **{**fields, "n": sum(p.n for p in pieces)})
 
     def column(self, name: str) -> np.ndarray:
@@ -123,12 +109,4 @@ class Trajectory:
 
 
 ARRAY_FIELDS = ("t", "state", "measured", "reference", "u_cmd", "u", "disturbance", "signals", "qpos")
-RECORD_FIELDS = ("signal_names", "status", "reason", "n", "seed", "params", "controller", "model", "mjcf", "start",
-                 "window_offset")
-#: What a streamed episode keeps for all its samples (the metrics, the verdict and the summary
-#: read only these: 72 B per sample); the others are held for one chunk at a time.
-KEPT_FIELDS = ("t", "state", "u")
-WINDOW_FIELDS = tuple(k for k in ARRAY_FIELDS if k not in KEPT_FIELDS)
-#: The window fields the loop writes and never reads back from an earlier sample: an episode
-#: that keeps only what its verdict reads (a sweep's) holds one row of each, overwritten.
-LOG_ONLY_FIELDS = ("u_cmd", "disturbance", "signals", "qpos")
+RECORD_FIELDS = ("signal_names", "status", "reason", "n", "seed", "params", "controller", "model", "mjcf", "start")

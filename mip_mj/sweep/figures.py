@@ -13,7 +13,7 @@ import numpy as np
 
 from mip_mj.plotting import DPI, letter, pyplot
 from mip_mj.scenario import Sweep
-from mip_mj.sweep.statistics import settle
+from mip_mj.sweep.statistics import percentile, settle
 
 #: Units of the Table 1 parameters a sweep varies (SI, as in mip_mj.robot.params).
 PARAM_UNITS = {"M_b": "kg", "M_w": "kg", "h": "m", "R": "m", "l": "m", "I_x": "kg·m²", "I_z": "kg·m²",
@@ -26,15 +26,23 @@ def write_figures(rows: list[dict[str, Any]], sweep: Sweep, out: Path) -> list[P
 
     plt = pyplot()
     paths = []
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     ts = [settle(r) for r in rows if settle(r) is not None]
-    axes[0].hist(ts, bins=20, color="tab:blue")
-    axes[0].set(xlabel="settling time (later of position, pendulum) [s]", ylabel="episodes",
-                title=f"{len(rows) - len(ts)} never settled")
     phis = [r["max_abs_phi_deg"] for r in rows if r.get("max_abs_phi_deg") is not None]
-    axes[1].hist(phis, bins=20, color="tab:orange")
-    axes[1].set(xlabel="max |φ| [deg]", ylabel="episodes", title=f"{len(phis)} episodes")
-    for ax in axes:
+    panels = ((axes[0], ts, "tab:blue", "settling time (later of position, pendulum) [s]",
+               f"settling time: {len(ts)} of {len(rows)} episodes settled", sweep.max_p95_settling_time),
+              (axes[1], phis, "tab:orange", "max |φ| [deg]", f"largest tilt: {len(phis)} episodes",
+               sweep.max_p95_abs_phi_deg))
+    for ax, values, colour, xlabel, title, limit in panels:
+        ax.hist(values, bins=20, color=colour)
+        ax.set(xlabel=xlabel, ylabel="episodes")
+        ax.set_title(title, fontsize=9)
+        if values:  # the sweep's threshold is on the 95th percentile: both drawn
+            ax.axvline(percentile(values, 95), color="k", ls=":", lw=1.2, label="p95 of the episodes")
+        if limit is not None:
+            ax.axvline(limit, color="tab:red", ls="--", lw=1.2, label=f"threshold on the p95 ({limit:g})")
+        if values or limit is not None:
+            ax.legend(fontsize=7, loc="upper right")
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     letter(axes)
     fig.tight_layout()

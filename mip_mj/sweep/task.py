@@ -20,7 +20,9 @@ from mip_mj.analysis.stability import law_of
 from mip_mj.controllers import Controller, effective_params
 from mip_mj.robot.params import TABLE1, MipParams
 from mip_mj.scenario import Scenario, Sweep
-from mip_mj.sim.episode import Episode, run
+from mip_mj.sim.episode import Episode
+from mip_mj.sim.loop import run
+from mip_mj.sim.samples import Keep
 from mip_mj.sim.setup import DataCache, make_controller
 from mip_mj.sim.trajectory import Status
 from mip_mj.sweep.designs import Factors, episode_scenario
@@ -83,7 +85,7 @@ def _prepare(sc: Scenario, index: int, seed: int, factors: Factors) -> _Prepared
                            "controller_params": _controller_params(ep)}
     try:
         ctrl = designed(ep)
-        episode = Episode(ep, params, seed, data_cache=_DATA, verdict_only=True)  # its row reads t, state, u
+        episode = Episode(ep, params, seed, keep=Keep.VERDICT, data_cache=_DATA)  # its row reads t, state, u
     except Exception as e:  # reported as the episode's row when its turn comes
         return _Prepared(row, ep, None, None, e, time.perf_counter() - t0)
     return _Prepared(row, ep, episode, ctrl, None, time.perf_counter() - t0)
