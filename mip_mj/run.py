@@ -90,12 +90,12 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> i
         raise RunFailedError(f"cannot write logs in {outputs.folder}: {one_line(e)} (no unfinished file left)") from e
     record["analysis"] = analysis
     print(json.dumps(record, indent=2) if args.json else text(record))
-    if traj.status == "interrupted":
+    if traj.status == Status.INTERRUPTED:
         print(f"interrupted: {traj.reason}; the logs hold the run up to there", file=sys.stderr)
         return Exit.INTERRUPTED
-    if traj.status != "ok":
+    if traj.status != Status.OK:
         print(f"episode {traj.status}: {traj.reason} (the logs hold the run up to there)", file=sys.stderr)
-    if traj.status == "error":
+    if traj.status == Status.ERROR:
         return Exit.RUN_FAILED
     return Exit.OK if outcome.success else Exit.CRITERIA_FAILED
 

@@ -102,11 +102,62 @@ def modes(M: np.ndarray, dt: float) -> Modes:
                  float(r[~fast].max()) if (~fast).any() else 0.0)
 
 
+@dataclass(frozen=True)
+class SampledLoop:
+    """``law`` in closed loop with eq. 19 on one parameter set, ZOH-sampled at ``dt`` (s) with
+    ``delay`` control periods of computation delay: built once (one matrix exponential), read
+    for its modes and for the torque the sensor noise drives through it."""
+
+    law: SmallSignal
+    Gam: np.ndarray  # the sampled input matrix Γ
+    M: np.ndarray  # the closed-loop matrix (:func:`closed_loop`)
+    dt: float
+    delay: int
+
+    @classmethod
+    def of(cls, law: SmallSignal, params: MipParams, dt: float, delay: int = 0) -> SampledLoop:
+        Phi, Gam = discretize(*state_space(params), dt)
+        return cls(law, Gam, closed_loop(Phi, Gam, law, delay), dt, delay)
+
+    def modes(self) -> Modes:
+        return modes(self.M, self.dt)
+
+    def noise_torque_rms(self, std: np.ndarray) -> np.ndarray | None:
+        """The steady-state RMS (N·m) of each commanded torque that white sensor noise of
+        standard deviation ``std`` (6,) on the measured state drives through the loop, linear:
+        u_k = −K(x_k + n_k) − K_z z_k, z_{k+1} = F z_k + G(x_k + n_k). From the discrete Lyapunov
+        equation X = M X Mᵀ + E N Eᵀ: Cov u = C X Cᵀ + K N Kᵀ. None when the loop is not stable
+        (no steady state)."""
+        import scipy.linalg
+
+        law, M, Gam = self.law, self.M, self.Gam
+        if spectral_radius(M) >= 1.0 - SCHUR_TOL:
+            return None
+        n, m, nz = 6, 2, law.F.shape[0]
+        N = np.diag(np.asarray(std, float) ** 2)
+        E = np.zeros((M.shape[0], n))  # how n_k enters the next augmented state
+        E[n:n + nz] = law.G
+        if self.delay == 0:
+            E[:n] = -Gam @ law.K
+        else:
+            E[n + nz:n + nz + m] = -law.K
+        C = np.zeros((m, M.shape[0]))
+        C[:, :n], C[:, n:n + nz] = -law.K, -law.K_z
+        X = scipy.linalg.solve_discrete_lyapunov(M, E @ N @ E.T)
+        cov = C @ X @ C.T + law.K @ N @ law.K.T
+        return np.sqrt(np.maximum(np.diag(cov), 0.0))
+
+
 def robot_modes(law: SmallSignal, params: MipParams, dt: float, delay: int = 0) -> Modes:
     """The modes of ``law`` in closed loop with eq. 19 on ``params``, ZOH-sampled at ``dt`` (s),
     with ``delay`` control periods of computation delay."""
-    Phi, Gam = discretize(*state_space(params), dt)
-    return modes(closed_loop(Phi, Gam, law, delay), dt)
+    return SampledLoop.of(law, params, dt, delay).modes()
+
+
+def noise_torque_rms(law: SmallSignal, params: MipParams, dt: float, delay: int,
+                     std: np.ndarray) -> np.ndarray | None:
+    """:meth:`SampledLoop.noise_torque_rms` of ``law`` on ``params`` (N·m per wheel; None: unstable)."""
+    return SampledLoop.of(law, params, dt, delay).noise_torque_rms(std)
 
 
 def law_of(controller: object) -> SmallSignal | None:
@@ -115,29 +166,3 @@ def law_of(controller: object) -> SmallSignal | None:
         return controller.small_signal()  # type: ignore[attr-defined]
     except (NotImplementedError, ValueError, AttributeError):
         return None
-
-
-def noise_torque_rms(law: SmallSignal, params: MipParams, dt: float, delay: int, std: np.ndarray) -> np.ndarray | None:
-    """The steady-state RMS (N·m) of each commanded torque that white sensor noise of standard
-    deviation ``std`` (6,) on the measured state drives through the loop, linear: u_k = −K(x_k +
-    n_k) − K_z z_k, z_{k+1} = F z_k + G(x_k + n_k). From the discrete Lyapunov equation
-    X = M X Mᵀ + E N Eᵀ: Cov u = C X Cᵀ + K N Kᵀ. None when the loop is not stable (no steady state)."""
-    import scipy.linalg
-
-    Phi, Gam = discretize(*state_space(params), dt)
-    M = closed_loop(Phi, Gam, law, delay)
-    if spectral_radius(M) >= 1.0 - SCHUR_TOL:
-        return None
-    n, m, nz = 6, 2, law.F.shape[0]
-    N = np.diag(np.asarray(std, float) ** 2)
-    E = np.zeros((M.shape[0], n))  # how n_k enters the next augmented state
-    E[n:n + nz] = law.G
-    if delay == 0:
-        E[:n] = -Gam @ law.K
-    else:
-        E[n + nz:n + nz + m] = -law.K
-    C = np.zeros((m, M.shape[0]))
-    C[:, :n], C[:, n:n + nz] = -law.K, -law.K_z
-    X = scipy.linalg.solve_discrete_lyapunov(M, E @ N @ E.T)
-    cov = C @ X @ C.T + law.K @ N @ law.K.T
-    return np.sqrt(np.maximum(np.diag(cov), 0.0))

@@ -44,6 +44,7 @@ from mip_mj.scenario.draws import episode_params
 from mip_mj.sim import compiled_loop
 from mip_mj.sim.loop import simulate
 from mip_mj.sim.setup import make_controller
+from mip_mj.sim.trajectory import Status
 
 DISTURBANCE, NOMINAL = "disturbance", "nominal"  # shipped scenarios
 
@@ -65,7 +66,7 @@ def closed_loop(name: str, duration: float, bare: BareStep, python: bool = False
     try:
         ctrl = make_controller(sc)
         tr = simulate(sc, controller=ctrl)
-        if tr.status != "ok":
+        if tr.status != Status.OK:
             raise RuntimeError(f"bench episode of {name} ended early: {tr.reason}")
         return figure(*paired(lambda: simulate(sc, controller=ctrl), bare), round(duration / sc.sim.timestep))
     finally:

@@ -36,6 +36,7 @@ from mip_mj.errors import UsageError
 from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import Scenario, Sweep
+from mip_mj.sim.trajectory import Status
 from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
 from mip_mj.sweep.executors import run_local, run_ray
 from mip_mj.sweep.figures import write_figures
@@ -207,7 +208,7 @@ def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: in
             continue
         traj, _, record = run_logged(ep, Outputs(folder), params=params)
         files += [f for f in record["files"] if f.endswith((".mcap", ".rrd"))]
-        if traj.status == "interrupted":
+        if traj.status == Status.INTERRUPTED:
             raise KeyboardInterrupt
     return files
 

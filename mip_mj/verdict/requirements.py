@@ -10,8 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mip_mj.analysis.stability import Modes, noise_torque_rms
-from mip_mj.controllers import SmallSignal
+from mip_mj.analysis.stability import Modes, SampledLoop
 from mip_mj.robot.state import STATE_NAMES
 from mip_mj.scenario import Scenario
 from mip_mj.sim.trajectory import Status, Trajectory
@@ -54,15 +53,14 @@ def quiet_from(scenario: Scenario) -> float:
     noise's start, a pulse's end, an impulse), a reference step. The tail starts no earlier."""
     edges = [scenario.reference.x.start if scenario.reference.x.value else 0.0,
              scenario.reference.psi.start if scenario.reference.psi.value else 0.0]
-    for d in scenario.disturbances:
-        edges.append(d.start + (d.duration or 0.0) if d.shape in ("pulse", "noise") else d.start)
+    edges += [d.start + (d.lasts() or 0.0) for d in scenario.disturbances]  # one acting to the end: its start
     return max(edges)
 
 
 def noise_driven(scenario: Scenario, t_from: float) -> bool:
     """Whether a noise disturbance acts after ``t_from`` (its torque activity has no floor here)."""
     T = scenario.sim.duration
-    return any(d.shape == "noise" and d.start + (d.duration or T) > t_from for d in scenario.disturbances)
+    return any(d.shape == "noise" and d.start + (d.lasts() or T) > t_from for d in scenario.disturbances)
 
 
 def heading_error(scenario: Scenario, t: np.ndarray, psi: np.ndarray, t_from: float) -> float:
@@ -76,7 +74,7 @@ def heading_error(scenario: Scenario, t: np.ndarray, psi: np.ndarray, t_from: fl
 def ended_early(scenario: Scenario, traj: Trajectory, max_abs_phi_deg: float) -> Requirement:
     """The fall requirement (or ``completed``, for an error or an interruption)."""
     s = scenario.success
-    if traj.status == "ok":
+    if traj.status == Status.OK:
         value = math.radians(max_abs_phi_deg)
         return Requirement("fall", value, s.fall_angle, "rad", 1.0 - value / s.fall_angle, True)
     lost = 1.0 - traj.duration / scenario.sim.duration
@@ -85,21 +83,20 @@ def ended_early(scenario: Scenario, traj: Trajectory, max_abs_phi_deg: float) ->
                        -1.0 - min(max(lost, 0.0), 1.0), False, f"{traj.status}: {traj.reason}")
 
 
-def noise_floor(scenario: Scenario, traj: Trajectory, law: SmallSignal | None) -> np.ndarray | None:
+def noise_floor(scenario: Scenario, loop: SampledLoop | None) -> np.ndarray | None:
     """The torque RMS (N·m per wheel) the scenario's sensor noise explains: zeros without noise,
-    else the linear loop's prediction on the robot, or, where the robot's loop is unstable (no
+    else the linear prediction on the robot's own ``loop``, or, where that loop is unstable (no
     steady state), on the model the controller was designed on. None: no small-signal law."""
     std = np.array([scenario.sensor_noise.std.get(k, 0.0) for k in STATE_NAMES])
     if not std.any():
         return np.zeros(2)
-    if law is None:
+    if loop is None:
         return None
-    sim = scenario.sim
-    for params in (traj.params, scenario.design_params()):
-        rms = noise_torque_rms(law, params, sim.control_period, sim.control_delay, std)
-        if rms is not None:
-            return rms
-    return None
+    rms = loop.noise_torque_rms(std)
+    if rms is None:
+        design = SampledLoop.of(loop.law, scenario.design_params(), loop.dt, loop.delay)
+        rms = design.noise_torque_rms(std)
+    return rms
 
 
 def response(scenario: Scenario, traj: Trajectory, t0: float, noise: np.ndarray | None,
