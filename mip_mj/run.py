@@ -10,18 +10,14 @@ import json
 import sys
 
 from mip_mj import scenario as scenario_mod
-from mip_mj.analysis.stability import law_of
 from mip_mj.cli import options, preflight
 from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.controllers import Controller
-from mip_mj.errors import RunFailedError, ScenarioError, one_line
+from mip_mj.errors import RunFailedError, UsageError, one_line
 from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.scenario import Scenario
-from mip_mj.sim.loop import simulate
-from mip_mj.sim.setup import make_controller
 from mip_mj.sim.trajectory import Status
-from mip_mj.verdict.outcome import evaluate
-from mip_mj.verdict.summary import as_json, side_by_side, text
+from mip_mj.verdict.summary import compare, side_by_side, text
 
 
 def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
@@ -42,10 +38,11 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller, Outputs]:
+def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller, Outputs, str | None]:
     """Load, override and check the scenario and the seed, compile its model, check its sizes
     and design its controller, before any run (what cannot be made is bad input); with the
-    logs it will write (none for ``--compare``)."""
+    logs it will write (none for ``--compare``) and, unless comparing, the analysis line it
+    printed (:func:`mip_mj.cli.preflight.announce`)."""
     limits = options.apply(args)
     overrides = list(args.set) + (["logging.npz=true"] if args.npz else [])
     if args.seed is not None:
@@ -54,23 +51,17 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller, Outputs]:
     logged = not args.compare
     outputs = Outputs.of(sc, args.out, no_mcap=args.no_mcap or not logged, no_rerun=args.no_rerun or not logged)
     preflight.check(sc, limits, mcap=outputs.mcap, rerun=outputs.rerun, streamed=logged)
-    return sc, preflight.design(sc), outputs
+    ctrl = preflight.design(sc)
+    return sc, ctrl, outputs, preflight.announce(sc, ctrl, quiet=args.json) if logged else None
 
 
-def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
-    records = []
-    for name in names:
-        try:
-            variant = sc.model_copy(update={"controller": scenario_mod.ControllerSpec(name=name)})
-            ctrl = make_controller(variant)
-        except ValueError as e:
-            raise ScenarioError(f"--compare: {e}") from None
-        traj = simulate(variant, controller=ctrl)
-        records.append(as_json(variant, traj, evaluate(variant, traj, law_of(ctrl)), []))
+def compared(records: list[dict], as_json_out: bool) -> int:
+    """Print ``run --compare``'s records (side by side, or as JSON); its exit code."""
     if as_json_out:
         print(json.dumps(records, indent=2))
     else:
-        print(f"scenario {sc.name} ({sc.source}), seed {sc.seed}")
+        first = records[0]
+        print(f"scenario {first['scenario']} ({first['source']}), seed {first['seed']}")
         print(side_by_side(records))
     if any(r["status"] == Status.ERROR for r in records):
         return Exit.RUN_FAILED
@@ -80,10 +71,12 @@ def compare(sc: Scenario, names: list[str], as_json_out: bool) -> int:
 @command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> int:
     args = parse_args(argv, prog)
-    sc, ctrl, outputs = prepare(args)
+    sc, ctrl, outputs, analysis = prepare(args)
     if args.compare:
-        return compare(sc, [n.strip() for n in args.compare.split(",") if n.strip()], args.json)
-    analysis = preflight.announce(sc, ctrl, quiet=args.json)
+        names = [n.strip() for n in args.compare.split(",") if n.strip()]
+        if not names:
+            raise UsageError(f"--compare {args.compare!r}: no controller named (e.g. --compare h2,h2smc)")
+        return compared(compare(sc, names), args.json)
     try:
         traj, outcome, record = run_logged(sc, outputs, controller=ctrl)
     except Exception as e:  # the episode itself ends with a status; this is the disk or the writers

@@ -123,7 +123,7 @@ def test_preflight_counts_a_streamed_run_by_what_it_keeps_and_an_npz_run_whole()
     from mip_mj.errors import ScenarioError
 
     hour = ["disturbance", "--set", "sim.duration=3600", "--max-memory", "1500", "--out", "/nonexistent"]
-    sc, _ctrl, _outputs = run.prepare(run.parse_args(hour, "run"))  # fits: ~950 MiB estimated
+    sc, _ctrl, _outputs, _analysis = run.prepare(run.parse_args(hour, "run"))  # fits: ~950 MiB estimated
     est = preflight.estimate(sc, streamed=True)
     assert est.memory_b == preflight.BASE_MEMORY_B + 3_600_001 * preflight.STREAMED_PER_SAMPLE_B < 1 << 30
     assert preflight.estimate(sc).memory_b > 3 * (1 << 30)  # held whole (a sweep's episode): refused

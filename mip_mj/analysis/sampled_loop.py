@@ -149,7 +149,8 @@ def preflight(sc: Scenario, law: SmallSignal | None) -> tuple[str, bool] | None:
     controller without a small-signal law."""
     if law is None:
         return None
-    an = analyse_law(law, box(sc), sc.sim.control_period, sc.sim.control_delay)
+    bx = box(sc)
+    an = analyse_law(law, bx, sc.sim.control_period, sc.sim.control_delay)
     where = f"{1e3 * an.dt:g} ms, delay {an.delay}"
     nominal = (f"stable at nominal (1 − ρ_fast {an.nominal.fast_degree:.3f})" if an.nominal.stable
                else f"UNSTABLE at nominal (ρ {an.nominal_rho:.4f})")

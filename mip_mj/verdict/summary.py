@@ -4,12 +4,16 @@ from __future__ import annotations
 
 from typing import Any
 
+from mip_mj.analysis.stability import law_of
 from mip_mj.controllers import effective_params
+from mip_mj.errors import ScenarioError
 from mip_mj.robot.paper import PAPER_TABLE2
 from mip_mj.robot.params import TABLE1
-from mip_mj.scenario import Scenario
+from mip_mj.scenario import ControllerSpec, Scenario
+from mip_mj.sim.loop import simulate
+from mip_mj.sim.setup import make_controller
 from mip_mj.sim.trajectory import Trajectory
-from mip_mj.verdict.outcome import Outcome
+from mip_mj.verdict.outcome import Outcome, evaluate
 
 ROWS = (  # metric key, label, unit
     ("position_settling_time", "position settling time t_s", "s"),
@@ -111,3 +115,18 @@ def side_by_side(records: list[dict[str, Any]]) -> str:
             lines.append(f"  {r['controller']}: " + "; ".join(r["failures"]))
     return "\n".join(lines)
 
+
+def compare(sc: Scenario, names: list[str]) -> list[dict[str, Any]]:
+    """``sc`` run once with each controller of ``names`` (designed as the scenario designs its
+    own), each episode's :func:`as_json` record, in order: what ``run --compare`` shows side by
+    side. ScenarioError naming ``--compare`` when a controller cannot be made."""
+    records = []
+    for name in names:
+        variant = sc.model_copy(update={"controller": ControllerSpec(name=name)})
+        try:
+            ctrl = make_controller(variant)
+        except ValueError as e:
+            raise ScenarioError(f"--compare: {e}") from None
+        traj = simulate(variant, controller=ctrl)
+        records.append(as_json(variant, traj, evaluate(variant, traj, law_of(ctrl)), []))
+    return records
