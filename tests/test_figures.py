@@ -59,3 +59,84 @@ def test_sweep_figures_have_units_and_150_dpi(tmp_path):
     paths = write_figures(rows, sc.sweep, tmp_path)
     assert [p.name for p in paths] == ["histograms.png", "success_over_parameters.png"]
     assert all(p.stat().st_size > 20_000 and dpi(p) >= 150 for p in paths)
+
+
+@pytest.fixture
+def kept_figures(monkeypatch):
+    """The figures a function draws, kept open (their ``close`` is a no-op) for inspection."""
+    plt = pyplot()
+    plt.close("all")
+    monkeypatch.setattr(plt, "close", lambda *a, **k: None)
+    yield lambda: [plt.figure(n) for n in plt.get_fignums()]
+    monkeypatch.undo()
+    plt.close("all")
+
+
+def line_colours(ax):
+    from matplotlib.colors import to_hex
+
+    return {to_hex(line.get_color()) for line in ax.get_lines() if len(line.get_xdata()) > 2}
+
+
+def test_the_torque_figure_shows_the_kick_on_one_range_and_zooms_in_an_inset(tmp_path, kept_figures):
+    from mip_mj.report.runs import linear_run
+
+    sc = load("tracking", ["sim.duration=3"])
+    tr = simulate(sc)
+    control_figure(tmp_path / "u.png", "control", tr, linear_run(sc))
+    (fig,) = kept_figures()
+    a, b = [ax for ax in fig.axes if ax.get_ylabel().startswith("T")]
+    assert a.get_ylim() == b.get_ylim()  # one range for both panels
+    lo, hi = a.get_ylim()
+    assert lo <= tr.u.min() and hi >= tr.u.max()  # the step's kick is drawn, not an annotation
+    insets = [child for ax in (a, b) for child in ax.child_axes]
+    assert len(insets) == 2 and all(ax.get_ylim()[1] - ax.get_ylim()[0] < 0.2 * (hi - lo) for ax in insets)
+
+
+def test_a_curve_hidden_under_the_other_states_the_gap_and_colours_mean_one_thing(tmp_path, kept_figures):
+    from matplotlib.colors import to_hex
+
+    from mip_mj.plotting import LINEAR, ROBOT
+    from mip_mj.report.runs import linear_run
+
+    sc = load("tracking", ["sim.duration=3"])
+    tr = simulate(sc)
+    states_figure(tmp_path / "s.png", "states", tr, linear_run(sc))
+    h2_alone = simulate(load("tracking", ["sim.duration=3", "controller.name=h2", "controller.params={}"]))
+    overlay_figure(tmp_path / "o.png", "overlay", [("H₂-SMC", tr), ("H₂ alone", h2_alone)], linear_run(sc))
+    states, overlay = kept_figures()
+    gaps = [t.get_text() for ax in states.axes for t in ax.texts if "max |MuJoCo − linear|" in t.get_text()]
+    assert len(gaps) == 6
+    robot, linear = to_hex(ROBOT["color"]), to_hex(LINEAR["color"])
+    assert all(line_colours(ax) == {robot, linear} for ax in states.axes)
+    x_panel = overlay.axes[0]
+    colours = [to_hex(line.get_color()) for line in x_panel.get_lines()]
+    assert colours[0] == robot and colours[-1] == linear  # the featured run, the linear model
+    assert all(c not in (robot, linear) for c in colours[1:-1])  # any other run: neither
+
+
+def test_sweep_histograms_draw_the_p95_and_its_threshold_under_a_plain_title(tmp_path, kept_figures):
+    sc = load("robustness")
+    rows = [{"success": True, "max_abs_phi_deg": 3.0 + 0.1 * i, "position_settling_time": 4.0 + i * 0.1,
+             "phi_settling_time": 3.0, **{n: 0.1 for n in sc.sweep.names}} for i in range(12)]
+    write_figures(rows, sc.sweep, tmp_path)
+    hist = kept_figures()[0]
+    for ax, limit in zip(hist.axes, (sc.sweep.max_p95_settling_time, sc.sweep.max_p95_abs_phi_deg), strict=True):
+        labels = ax.get_legend_handles_labels()[1]
+        assert "p95 of the episodes" in labels and f"threshold on the p95 ({limit:g})" in labels
+        assert ax.get_title().startswith(("settling time:", "largest tilt:"))
+
+
+def test_the_search_legend_covers_no_point(tmp_path, kept_figures):
+    from mip_mj.falsify.outputs import convergence_figure
+    from mip_mj.falsify.search import Search, space_of
+
+    sc = load("robustness")
+    rows = [{"index": i, "margin": m, "status": "ok", "success": m >= 0} for i, m in enumerate((0.9, 0.5, -0.2, 0.8))]
+    result = Search(space=space_of(sc), budget=4, seed=0, scenario=sc, rows=rows)
+    convergence_figure(result, tmp_path / "c.png", "search")
+    (fig,) = kept_figures()
+    ax = fig.axes[0]
+    fig.canvas.draw()
+    legend = ax.get_legend().get_window_extent()
+    assert legend.y1 <= ax.get_window_extent().y0  # below the axes, where no point is

@@ -42,7 +42,7 @@ def states_figure(path: Path, title: str, traj: Trajectory, lin: LinearRun | Non
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     letter(axes.flat)
-    axes[0, 0].legend(fontsize=8, loc="lower right")
+    axes[0, 0].legend(fontsize=8, loc="upper left")  # the lower right holds the gap's line
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     save(fig, path, title)
@@ -67,7 +67,7 @@ def control_figure(path: Path, title: str, traj: Trajectory, lin: LinearRun | No
         series = [traj.u[:, i]]
         if lin is not None:
             series.append(lin.u[:, i])
-        inset = ax.inset_axes([0.5, 0.08, 0.47, 0.5])
+        inset = ax.inset_axes([0.47, 0.2, 0.5, 0.52])
         for a in (ax, inset):
             a.plot(traj.t, traj.u[:, i], label="MuJoCo robot", **ROBOT)
             if lin is not None:
