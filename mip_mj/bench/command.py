@@ -109,7 +109,8 @@ def whole_run(long: float, short: float, logs: bool, bare: BareStep) -> dict[str
         t_short, b2 = paired(lambda: _logged_s(sc_short, folder, logs), bare, repeat=3, own_time=True)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    return {"seconds": t_long - t_short, **figure(t_long - t_short, (b1 + b2) / 2, round((long - short) / 0.001))}
+    return {"seconds": t_long - t_short, "long_s": long, "short_s": short,
+            **figure(t_long - t_short, (b1 + b2) / 2, round((long - short) / 0.001))}
 
 
 def paired_bare_timers(bare: BareStep) -> dict[str, float]:
@@ -182,8 +183,9 @@ def table(r: dict[str, Any]) -> str:
     for n, v in r["closed_loop"].items():
         rows += [(f"closed loop, {n} (nominal.yaml), logs off, compiled", v),
                  (f"closed loop, {n} (nominal.yaml), logs off, Python", r["closed_loop_python"][n])]
-    rows += [("mip_mj.run disturbance 60 s − 5 s, logs off", r["run_without_logs"]),
-             ("mip_mj.run disturbance 60 s − 5 s, MCAP + Rerun", r["run_with_logs"]),
+    runs = f"mip_mj.run disturbance {r['run_with_logs']['long_s']:g} s − {r['run_with_logs']['short_s']:g} s"
+    rows += [(f"{runs}, logs off", r["run_without_logs"]),
+             (f"{runs}, MCAP + Rerun", r["run_with_logs"]),
              ("sweep episode (robustness.yaml), one worker", r["sweep"])]
     # The second ratio: against the median of every bare loop of the run, for a figure whose own
     # bare loops a burst of load hit (then its first ratio is too low, and the two disagree).
