@@ -135,7 +135,18 @@ _REGISTRY: dict[str, type[Controller]] = {}
 
 
 def register(name: str) -> Callable[[type[Controller]], type[Controller]]:
-    """Class decorator: make a controller available to scenarios as ``name``."""
+    """Class decorator: make a controller available to scenarios as ``controller.name: name``.
+
+    Parameters
+    ----------
+    name : str
+        The registry name (``"h2smc"``); a name already taken by another class raises ValueError.
+
+    Returns
+    -------
+    callable
+        The decorator, which returns the class itself with ``cls.name = name``.
+    """
 
     def deco(cls: type[Controller]) -> type[Controller]:
         if name in _REGISTRY and _REGISTRY[name] is not cls:
@@ -274,8 +285,30 @@ def effective_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
 
 
 def make(name: str, A: np.ndarray, B: np.ndarray, dt: float, **params: Any) -> Controller:
-    """Build a controller by registry name with its (validated) parameters; a design that
-    cannot be made (e.g. an unstable surface) raises ValueError."""
+    """Design a controller by its registry name.
+
+    Parameters
+    ----------
+    name : str
+        A registry name, or ``"package.module:Class"`` (:func:`lookup`).
+    A, B : numpy.ndarray
+        The linear model it is designed on, eq. 19: (6, 6) and (6, 2).
+    dt : float
+        Its control period, s.
+    **params
+        Its parameters, validated against the class's declaration (:func:`check_params`).
+
+    Returns
+    -------
+    Controller
+        The designed controller: ``ctrl(t, x, r)`` gives the wheel torques [T1, T2] in N·m.
+
+    Raises
+    ------
+    ValueError
+        A parameter the declaration refuses, or a design that cannot be made (an unstable
+        surface, a singular Riccati equation).
+    """
     cls = lookup(name)
     checked = check_params(name, params)
     try:

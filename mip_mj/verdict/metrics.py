@@ -35,7 +35,27 @@ WHOLE_EPISODE = frozenset({"max_abs_phi_deg"})
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, target: float, band: float, t0: float = 0.0) -> float | None:
-    """Time after ``t0`` at which |y − target| ≤ band from then on; None if never."""
+    """When a signal enters a band around its target for good.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times, s, ascending.
+    y : numpy.ndarray
+        The signal at ``t``.
+    target : float
+        Where it settles, in the units of ``y``.
+    band : float
+        The half-width of the band, in the units of ``y``.
+    t0 : float
+        The event the time is counted from, s.
+
+    Returns
+    -------
+    float or None
+        Seconds after ``t0`` from which |y − target| ≤ band at every later sample; None if
+        it never stays inside.
+    """
     outside = np.flatnonzero((np.abs(y - target) > band) & (t >= t0))
     if outside.size == 0:
         return 0.0
@@ -47,7 +67,26 @@ def settling_time(t: np.ndarray, y: np.ndarray, target: float, band: float, t0: 
 
 def rise_time(t: np.ndarray, y: np.ndarray, start: float, target: float, t0: float = 0.0,
               lo: float = 0.1, hi: float = 0.9) -> float | None:
-    """Time to go from ``lo`` to ``hi`` of the way from ``start`` to ``target`` after ``t0``."""
+    """How long a signal takes from ``lo`` to ``hi`` of the way from ``start`` to ``target``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times, s, ascending.
+    y : numpy.ndarray
+        The signal at ``t``.
+    start, target : float
+        Where the response starts and where it goes, in the units of ``y``.
+    t0 : float
+        The event, s; earlier samples are not read.
+    lo, hi : float
+        The fractions of the way between which the time is measured (10 % and 90 %).
+
+    Returns
+    -------
+    float or None
+        Seconds; None when ``start == target`` or the signal never gets to ``hi``.
+    """
     span = target - start
     if span == 0:
         return None
@@ -95,10 +134,33 @@ def effort(t: np.ndarray, u: np.ndarray) -> float:
 
 def response_metrics(t: np.ndarray, x: np.ndarray, phi: np.ndarray, u: np.ndarray,
                      x_target: float, t0: float, x_from: float | None = None) -> dict[str, float | None]:
-    """All metrics for position ``x`` (m) held at or driven to ``x_target`` from event time
-    ``t0``, pendulum angle ``phi`` (rad) and applied torques ``u`` (N·m). ``x_from``: the
-    reference before a position step at ``t0`` (None: no step, a return to ``x_target``).
-    Measured on ``t >= t0`` except :data:`WHOLE_EPISODE`."""
+    """Every response metric of one episode (see the module docstring for the definitions).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (N,) sample times, s.
+    x : numpy.ndarray
+        (N,) position along the heading, m.
+    phi : numpy.ndarray
+        (N,) body pitch, rad.
+    u : numpy.ndarray
+        (N, 2) applied wheel torques, N·m.
+    x_target : float
+        The position it is held at or driven to, m.
+    t0 : float
+        The event the window starts at, s (a position step, the first disturbance, or 0).
+    x_from : float, optional
+        The reference before a position step at ``t0``; None when there is no step (a
+        return to ``x_target``).
+
+    Returns
+    -------
+    dict
+        Metric name → value (s, m, deg, %, N·m, N²·m²·s, N·m/s as named), None where it does
+        not apply or never happened (a signal that never settles). Measured on ``t >= t0``,
+        except the metrics of :data:`WHOLE_EPISODE`.
+    """
     mask = t >= t0
     i0 = int(np.argmax(mask)) if mask.any() else len(t)
     # Sample times ascend, so the window is a slice: views instead of copies (of 2-D rows, slow).
