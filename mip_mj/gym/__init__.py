@@ -13,13 +13,15 @@ from __future__ import annotations
 
 import gymnasium
 
-from mip_mj.gym.adapter import ControllerPolicy, controller_policy
-from mip_mj.gym.env import MipMjEnv
-from mip_mj.gym.reward import RewardWeights
+from mip_mj import lazy_exports
 
 ENV_ID = "MipMj-v0"
 
-if ENV_ID not in gymnasium.registry:
+if ENV_ID not in gymnasium.registry:  # by name: gym.make imports the environment's module
     gymnasium.register(id=ENV_ID, entry_point="mip_mj.gym.env:MipMjEnv")
 
-__all__ = ["ENV_ID", "ControllerPolicy", "MipMjEnv", "RewardWeights", "controller_policy"]
+__getattr__, __dir__ = lazy_exports(__name__, {
+    "adapter": ("ControllerPolicy", "controller_policy"),
+    "env": ("MipMjEnv",),
+    "reward": ("RewardWeights",),
+})
