@@ -31,7 +31,7 @@ import mujoco
 import numpy as np
 
 from mip_mj import controllers
-from mip_mj.bench import replay as bench_replay
+from mip_mj.bench.replay import replay as replay_physics
 from mip_mj.bench.sweep import sweep_1000, sweep_costs, sweep_lines
 from mip_mj.bench.timing import BareStep, best_of, command_wall_s, cpu_name, first_run_s, paired
 from mip_mj.cli.exit_codes import Exit, command
@@ -82,7 +82,7 @@ def replay(duration: float, bare: BareStep) -> dict[str, float]:
     sc = load(NOMINAL, [f"sim.duration={duration}"])
     params = episode_params(sc, sc.seed)
     traj = simulate(sc, params)
-    return figure(*paired(lambda: bench_replay.replay(sc, params, sc.seed, traj)[0], bare, own_time=True),
+    return figure(*paired(lambda: replay_physics(sc, params, sc.seed, traj)[0], bare, own_time=True),
                   traj.n - 1)
 
 

@@ -21,7 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from mip_mj.analysis.stability import law_of
-from mip_mj.bench import replay as bench_replay
+from mip_mj.bench import replay
 from mip_mj.bench.timing import BareStep, best_of
 from mip_mj.robot.plant import model_spec
 from mip_mj.scenario import Scenario, Sweep, load
@@ -138,7 +138,7 @@ def episode_and_physics_s(sc: Scenario, seeds: list[int], repeat: int = 3) -> li
             t = time.perf_counter()
             list(task.run_episodes(sc, tasks))
             episodes = time.perf_counter() - t
-            ratios.append(episodes / sum(bench_replay.replay(*run)[0] for run in runs))
+            ratios.append(episodes / sum(replay.replay(*run)[0] for run in runs))
     return ratios
 
 

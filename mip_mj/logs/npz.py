@@ -20,7 +20,8 @@ from mip_mj.sim.trajectory import ARRAY_FIELDS, Status, Trajectory
 
 
 def write(path: Path, traj: Trajectory, meta: dict) -> None:
-    """Write the whole ``traj`` (not a streamed episode's :meth:`Trajectory.kept`: the archive holds every array)."""
+    """Write the whole ``traj`` (the archive holds every array: not a streamed episode's result,
+    which holds t, state and u)."""
     if not traj.whole:
         raise ValueError("npz.write: the trajectory holds only its kept fields (a streamed episode)")
     arrays = {k: getattr(traj, k) for k in ARRAY_FIELDS}

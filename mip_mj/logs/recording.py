@@ -92,7 +92,7 @@ def run_logged(sc: Scenario, outputs: Outputs, params: MipParams | None = None,
     MCAP and the .rrd while it runs; then write the .npz trajectory and the .json summary.
     Every file is written under a temporary name and renamed when complete; nothing existing
     is overwritten. The trajectory returned is whole with ``logging.npz``, else only what the
-    verdict needs (:meth:`Trajectory.kept`)."""
+    verdict needs (:meth:`mip_mj.sim.samples.Samples.result`: t, state and u)."""
     out_dir = outputs.folder
     out_dir.mkdir(parents=True, exist_ok=True)
     suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if outputs.mcap else ())
