@@ -278,8 +278,21 @@ def check_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
 
 
 def effective_params(name: str, params: dict[str, Any]) -> dict[str, Any]:
-    """Every parameter controller ``name`` runs with, its defaults included, JSON-ready (what
-    the logs, the .json summary and results.csv record)."""
+    """Every parameter a controller runs with, its defaults included.
+
+    Parameters
+    ----------
+    name : str
+        The controller's registry name.
+    params : dict
+        The parameters a scenario gives it.
+
+    Returns
+    -------
+    dict
+        JSON-ready, in the class's declared order: what the logs, the .json summary and
+        ``results.csv`` record.
+    """
     checked = parameter_model(lookup(name)).model_validate(params)
     return checked.model_dump(mode="json")
 

@@ -60,9 +60,19 @@ def corner_plant(index: int, params: MipParams, factors: dict[str, float], dt: f
 
 
 def box(sc: Scenario) -> Box:
-    """The box of the scenario's sweep section (fraction, names), else of
-    ``robot.randomize``; corners in the order of ``sweep.method=corners`` with n = 2^k.
-    With neither, the box is the nominal plant alone (no corners)."""
+    """The parameter box a scenario varies, every corner ZOH-discretized at its control period.
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its ``sweep`` section gives the box (fraction, names), else its ``robot.randomize``.
+
+    Returns
+    -------
+    Box
+        The nominal plant and the 2^k corners, in the order of ``sweep.method=corners`` with
+        n = 2^k (so corner indices match ``results.csv``); with neither section, no corners.
+    """
     base, dt = sc.base_params(), sc.sim.control_period
     if sc.sweep is not None:
         fraction, names = sc.sweep.fraction, sc.sweep.names
@@ -193,8 +203,20 @@ def boundary_layer_law(sc: Scenario) -> Callable[[float], SmallSignal]:
 
 
 def sampling_aware_boundary_layer(sc: Scenario, gain_margin: float = GAIN_MARGIN) -> float:
-    """``gain_margin`` × :func:`schur_boundary_layer` for the scenario's controller, box, control
-    period and delay: the smallest δ whose sampled small-signal loop stays Schur on every
-    corner even with its switching gain γ/δ multiplied by ``gain_margin``."""
+    """The boundary layer δ a sliding-mode controller needs to stay stable at its sampling rate.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The controller (an SMC with a boundary layer), its box, control period and delay.
+    gain_margin : float
+        How much larger the switching gain γ/δ may get with every corner still stable (2).
+
+    Returns
+    -------
+    float
+        ``gain_margin`` × the smallest δ whose sampled small-signal loop is Schur on every
+        corner (:func:`schur_boundary_layer`), in the units of ‖s‖.
+    """
     law = boundary_layer_law(sc)
     return gain_margin * schur_boundary_layer(law, box(sc), sc.sim.control_period, sc.sim.control_delay)

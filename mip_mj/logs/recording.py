@@ -87,12 +87,33 @@ class Outputs:
 
 def run_logged(sc: Scenario, outputs: Outputs, params: MipParams | None = None,
                controller: Controller | None = None) -> tuple[Trajectory, Outcome, dict]:
-    """Run the episode (``params``: a given parameter set, else the scenario's draw;
-    ``controller``: one already built from the scenario, else built here), streaming the
-    MCAP and the .rrd while it runs; then write the .npz trajectory and the .json summary.
+    """Run one episode with its log files, as ``python -m mip_mj.run`` does.
+
+    The MCAP and the .rrd are streamed while it runs (by a writer process where one can be
+    forked), then the .npz trajectory (``logging.npz``) and the .json summary are written.
     Every file is written under a temporary name and renamed when complete; nothing existing
-    is overwritten. The trajectory returned is whole with ``logging.npz``, else only what the
-    verdict needs (:meth:`mip_mj.sim.samples.Samples.result`: t, state and u)."""
+    is overwritten; Ctrl-C ends the episode and the logs of what ran are still written.
+
+    Parameters
+    ----------
+    sc : Scenario
+        What to run.
+    outputs : Outputs
+        The folder and which logs to write.
+    params : MipParams, optional
+        A given parameter set; the scenario's draw when None.
+    controller : Controller, optional
+        One already built from the scenario; built here when None.
+
+    Returns
+    -------
+    traj : Trajectory
+        Whole with ``logging.npz``, else t, state and u (what the verdict reads).
+    outcome : Outcome
+        The verdict.
+    record : dict
+        The .json summary, with the paths of the files written.
+    """
     out_dir = outputs.folder
     out_dir.mkdir(parents=True, exist_ok=True)
     suffixes = ((".json",) + ((".npz",) if sc.logging.npz else ()) + ((".mcap",) if outputs.mcap else ())

@@ -38,7 +38,20 @@ def _parsed(path: str, mtime_ns: int, size: int) -> mujoco.MjSpec:
 
 
 def model_spec(params: MipParams = NOMINAL, path: str | Path = MODEL_PATH) -> mujoco.MjSpec:
-    """The robot's MjSpec with every Table 1 quantity (and I_y, g) set from ``params``."""
+    """The robot's MJCF, with every Table 1 quantity set from a parameter set.
+
+    Parameters
+    ----------
+    params : MipParams
+        Masses (kg), lengths (m), inertias (kg·m²) and g (m/s²); Table 1 by default.
+    path : str or pathlib.Path
+        The MJCF (``models/mip.xml``, shipped in the package, by default).
+
+    Returns
+    -------
+    mujoco.MjSpec
+        A fresh spec (a copy of the file parsed once), ready to change and compile.
+    """
     # A copy of the parsed file: a sweep compiles one per episode, and parsing the XML costs
     # more than the copy; it compiles and writes (to_xml) exactly as a fresh parse.
     st = os.stat(path)

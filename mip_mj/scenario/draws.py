@@ -25,7 +25,20 @@ class Seeds:
 
 
 def episode_params(scenario: Scenario, seed: int) -> MipParams:
-    """The parameter set an episode runs with: the scenario's, randomized when asked."""
+    """The parameter set an episode runs with.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its ``robot.params`` and ``robot.scale`` give the base set; ``robot.randomize`` the draw.
+    seed : int
+        The episode's seed (the draw comes from its own stream, :class:`Seeds`).
+
+    Returns
+    -------
+    MipParams
+        The base set, or an independent uniform ±``fraction`` draw of the named parameters.
+    """
     base = scenario.base_params()
     rnd = scenario.robot.randomize
     if rnd is None:

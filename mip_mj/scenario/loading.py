@@ -191,7 +191,25 @@ def _blamed(e: ScenarioError, src: str, overrides: list[str] | tuple[str, ...]) 
 
 
 def validate(doc: dict[str, Any], source: str = "<scenario>") -> Scenario:
-    """Validate a raw mapping as a scenario; raises :class:`ScenarioError`."""
+    """Validate a raw mapping as a scenario.
+
+    Parameters
+    ----------
+    doc : dict
+        The scenario's keys, as YAML reads them (a ``--set`` already applied).
+    source : str
+        Where it came from, for the messages and the scenario's ``source``.
+
+    Returns
+    -------
+    Scenario
+        Validated and frozen, its controller's name resolved and its parameters checked.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming ``source``, the key path and what is wrong.
+    """
     try:
         sc = Scenario.model_validate({**doc, "source": None})
     except ValidationError as e:
@@ -216,8 +234,25 @@ def _checked_controller(spec: ControllerSpec, source: str) -> ControllerSpec:
 
 
 def with_values(sc: Scenario, values: dict[str, float]) -> Scenario:
-    """``sc`` with scenario values set by their ``--set`` keys (``{"initial.phi": 0.02}``),
-    validated again; ScenarioError naming the key when one cannot be set."""
+    """A scenario with some of its values changed, as the worst-case search sets them.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario.
+    values : dict
+        ``--set`` keys and their values (``{"initial.phi": 0.02, "disturbances.0.start": 4.0}``).
+
+    Returns
+    -------
+    Scenario
+        ``sc`` with those values, validated again, with ``sc``'s source.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key that cannot be set.
+    """
     doc = sc.model_dump(mode="json")
     for key, value in values.items():
         apply_override(doc, f"{key}={float(value)!r}")

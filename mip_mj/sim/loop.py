@@ -77,10 +77,22 @@ def simulate(scenario: Scenario, params: MipParams | None = None, seed: int | No
 def run(ep: Episode, controller: controllers.Controller | None = None, sink: ChunkSink | None = None,
         every: int | None = None, on_model: Callable[[mujoco.MjModel, Trajectory], None] | None = None,
         keep_on_interrupt: bool = False, data_cache: DataCache | None = None) -> Trajectory:
-    """Drive the episode ``ep`` (built beforehand: a sweep worker builds a batch of them
-    first) to its end, handing ``every`` control periods at a time to ``sink`` (None: the
-    whole episode in one chunk); its MjData then goes back to ``data_cache``. Arguments as
-    in :func:`simulate`."""
+    """Drive an episode built beforehand to its end (a sweep worker builds a batch of them first).
+
+    Parameters
+    ----------
+    ep : Episode
+        The episode, at its first sample.
+    controller, sink, on_model, keep_on_interrupt, data_cache
+        As in :func:`simulate` (its MjData goes back to ``data_cache`` at the end).
+    every : int, optional
+        Control periods per chunk handed to ``sink``; None: the whole episode in one chunk.
+
+    Returns
+    -------
+    Trajectory
+        As :func:`simulate` returns it.
+    """
     if sink is not None and ep.samples.keep is Keep.VERDICT:
         raise ValueError("a verdict-only episode keeps no samples to log")
     try:

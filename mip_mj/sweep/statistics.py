@@ -105,8 +105,23 @@ class SweepSummary:
 
 
 def summarize(rows: list[dict[str, Any]], sweep: Sweep, n: int) -> SweepSummary:
-    """The sweep's statistics and verdict (``passed``: every threshold holds and all ``n``
-    planned episodes ran), with its ``keep_worst`` worst episodes."""
+    """A sweep's statistics and verdict.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The episodes' results rows (as ``results.csv`` holds them).
+    sweep : Sweep
+        The scenario's sweep section: its thresholds and ``keep_worst``.
+    n : int
+        The episodes planned.
+
+    Returns
+    -------
+    SweepSummary
+        ``passed`` when every threshold holds and all ``n`` episodes ran, with the
+        ``keep_worst`` worst episodes.
+    """
     ok = [r for r in rows if r["success"]]
     rate = len(ok) / len(rows) if rows else 0.0
     phi = [r.get("max_abs_phi_deg") for r in rows]
