@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import mujoco
 import numpy as np
@@ -12,7 +12,19 @@ from mip_mj.controllers.base import Kernel
 from mip_mj.numba_cache import cached_njit
 from mip_mj.robot.plant_kernel import read_state
 from mip_mj.sim import native
-from mip_mj.sim.step import apply_forces_jit, delayed_jit, fallen_jit, reset_by_mujoco_jit, saturate_jit, torque_ok_jit
+from mip_mj.sim.step import (
+    Events,
+    Law,
+    Limits,
+    Log,
+    MjViews,
+    apply_forces_jit,
+    delayed_jit,
+    fallen_jit,
+    reset_by_mujoco_jit,
+    saturate_jit,
+    torque_ok_jit,
+)
 from mip_mj.sim.trajectory import Status
 
 if TYPE_CHECKING:
@@ -26,59 +38,6 @@ if TYPE_CHECKING:
 PYTHON_LOOP_ENV = "MIP_MJ_PYTHON_LOOP"
 
 RUNNING, LAST_SAMPLE, FALLEN, BAD_TORQUE, UNSTABLE = range(5)  # run_chunk's outcomes
-
-
-class MjViews(NamedTuple):
-    """The MjData arrays the loop reads and writes (views, no copies)."""
-
-    qpos: np.ndarray
-    qvel: np.ndarray
-    ctrl: np.ndarray
-    qfrc_applied: np.ndarray
-    xfrc_chassis: np.ndarray  # the chassis row of xfrc_applied (6,)
-    time: np.ndarray  # (1,) view of data.time
-    wheel_dofs: np.ndarray  # (2,) int64
-
-
-class Log(NamedTuple):
-    """The trajectory's arrays (:class:`mip_mj.sim.trajectory.Trajectory`): t, state and u indexed
-    by the sample k, the others by the window row k − w0 (the log-only ones of one row: row 0)."""
-
-    t: np.ndarray
-    state: np.ndarray
-    measured: np.ndarray
-    reference: np.ndarray
-    u_cmd: np.ndarray
-    u: np.ndarray
-    disturbance: np.ndarray
-    signals: np.ndarray
-    qpos: np.ndarray
-
-
-class Events(NamedTuple):
-    """The disturbance table: where each switch happens (physics steps), the vector applied
-    from there (·, 8), the index of the next one (1,), and the last applied vector (8,)."""
-
-    step: np.ndarray
-    value: np.ndarray
-    next: np.ndarray
-    current: np.ndarray
-
-
-class Limits(NamedTuple):
-    """The episode's constants: torque limit (N·m), fall angle (rad), half a control period (s)."""
-
-    torque: float
-    fall: float
-    half_period: float
-
-
-class Law(NamedTuple):
-    """A controller's compiled law (:class:`mip_mj.controllers.base.Kernel`) as the loop calls it."""
-
-    number: int
-    params: np.ndarray
-    state: np.ndarray
 
 
 class LoopEpisode(Protocol):

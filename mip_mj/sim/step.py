@@ -11,10 +11,13 @@ MuJoCo reset its data (:func:`reset_by_mujoco`).
 
 Each function is plain Python, called as such by the Python loop, and has a compiled twin
 (``*_jit``, numba, inlined) made from the same source for the compiled loops: one
-description, the same floats on both paths.
+description, the same floats on both paths. The records below name what a compiled loop is
+handed (:class:`MjViews`, :class:`Log`, :class:`Events`, :class:`Limits`, :class:`Law`).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -74,3 +77,56 @@ saturate_jit = cached_njit(inline="always")(saturate)
 delayed_jit = cached_njit(inline="always")(delayed)
 apply_forces_jit = cached_njit(inline="always")(apply_forces)
 reset_by_mujoco_jit = cached_njit(inline="always")(reset_by_mujoco)
+
+
+class MjViews(NamedTuple):
+    """The MjData arrays the loop reads and writes (views, no copies)."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    qfrc_applied: np.ndarray
+    xfrc_chassis: np.ndarray  # the chassis row of xfrc_applied (6,)
+    time: np.ndarray  # (1,) view of data.time
+    wheel_dofs: np.ndarray  # (2,) int64
+
+
+class Log(NamedTuple):
+    """The trajectory's arrays (:class:`mip_mj.sim.trajectory.Trajectory`): t, state and u indexed
+    by the sample k, the others by the window row k − w0 (the log-only ones of one row: row 0)."""
+
+    t: np.ndarray
+    state: np.ndarray
+    measured: np.ndarray
+    reference: np.ndarray
+    u_cmd: np.ndarray
+    u: np.ndarray
+    disturbance: np.ndarray
+    signals: np.ndarray
+    qpos: np.ndarray
+
+
+class Events(NamedTuple):
+    """The disturbance table: where each switch happens (physics steps), the vector applied
+    from there (·, 8), the index of the next one (1,), and the last applied vector (8,)."""
+
+    step: np.ndarray
+    value: np.ndarray
+    next: np.ndarray
+    current: np.ndarray
+
+
+class Limits(NamedTuple):
+    """The episode's constants: torque limit (N·m), fall angle (rad), half a control period (s)."""
+
+    torque: float
+    fall: float
+    half_period: float
+
+
+class Law(NamedTuple):
+    """A controller's compiled law (:class:`mip_mj.controllers.base.Kernel`) as the loop calls it."""
+
+    number: int
+    params: np.ndarray
+    state: np.ndarray
