@@ -4,7 +4,7 @@ Writes ``report.md`` and PNG figures: the linear model (eqs. 19–28) beside the
 printed poles, the H₂ gain and closed-loop poles beside the paper's, Figs. 4–9 on the
 MuJoCo robot (and on the linear model where the paper's figure is a linear simulation), and
 Table 2 computed by :mod:`mip_mj.verdict.metrics` beside the paper's values, and the sampled-data
-comparison on the 256 corners (:mod:`mip_mj.report.sampling`; slow: ~15 min on 2 cores,
+comparison on the 256 corners (:mod:`mip_mj.report.sampling`; ~3 min on 2 cores,
 ``--quick`` runs 4 corners). Nothing in a result is
 typed in: the paper's numbers appear only in columns labelled "paper".
 """
