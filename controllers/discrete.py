@@ -11,7 +11,6 @@ eq. 35), scaled as in :class:`controllers.smc.UnitVectorSMC`; the switching law 
 
 from __future__ import annotations
 
-import control
 import numpy as np
 import scipy.linalg
 
@@ -56,6 +55,8 @@ class DiscreteH2SlidingMode(UnitVectorSMC):
         self.R = _as_matrix(PAPER_R if R is None else R, 2, "R")
         self.Phi, self.Gam = discretize(A, B, dt)
         self.Q_d, self.R_d, self.N_d = sampled_cost(A, B, self.Q, self.R, dt)
+        import control  # here: importing python-control costs ~1.4 s, which only this design needs
+
         K, _, _ = control.dlqr(self.Phi, self.Gam, self.Q_d, self.R_d, self.N_d)
         super().__init__(A, B, dt, np.asarray(K), boundary_layer=boundary_layer, **smc)
 

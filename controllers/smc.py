@@ -28,7 +28,6 @@ from collections.abc import Sequence
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from mip_mj.controllers import kernels
 from mip_mj.controllers.base import Controller, Fraction, Kernel, NonNegative, Positive, SmallSignal, Weights, register
@@ -144,6 +143,8 @@ class PolePlacementSMC(UnitVectorSMC):
         poles = np.asarray(poles, dtype=complex)
         if poles.shape != (6,) or np.any(poles.real >= 0):
             raise ValueError("poles must be 6 values with negative real parts")
+        import scipy.signal  # here: ~0.7 s to import, and only the pole-placement designs use it
+
         K = scipy.signal.place_poles(np.asarray(A, float), np.asarray(B, float), poles).gain_matrix
         super().__init__(A, B, dt, K, **smc)
         self.poles = poles
