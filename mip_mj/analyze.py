@@ -52,8 +52,9 @@ def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
 
 def analyse(sc: Scenario) -> Analysis:
     """The scenario's analysis; ScenarioError when its controller has no small-signal law."""
+    ctrl = design(sc)  # a design that fails is its own ScenarioError
     try:
-        law = design(sc).small_signal()
+        law = ctrl.small_signal()
     except (ValueError, NotImplementedError) as e:
         raise ScenarioError(f"{sc.source}: controller: {e}") from None
     return analyse_law(law, box(sc), sc.sim.control_period, sc.sim.control_delay)
@@ -140,6 +141,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.analyze") 
     if args.boundary_layer:
         try:
             rec["sampling_aware_boundary_layer"] = sampling_aware_boundary_layer(sc)
+        except ScenarioError:
+            raise  # already names its key
         except ValueError as e:
             raise ScenarioError(f"{sc.source}: controller.params.boundary_layer: {e}") from None
     if args.json:

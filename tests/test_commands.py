@@ -112,3 +112,13 @@ def test_a_bad_flag_is_a_usage_error_not_a_scenario_error(tmp_path):
     done = subprocess.run([PY, "-m", "mip_mj.sweep", "robustness", "-n", "0", "--out", str(tmp_path / "s")],
                           capture_output=True, text=True)
     assert done.returncode == 2 and done.stderr.strip().startswith("error: -n must be")
+
+
+def test_a_scenario_error_inside_analyze_is_named_once():
+    """ScenarioError is a ValueError now: a handler that wraps ValueErrors must not prefix it twice."""
+    done = subprocess.run([PY, "-m", "mip_mj.analyze", "disturbance", "--set", "controller.name=h2",
+                           "--set", "controller.params={}", "--boundary-layer", "--no-margin"],
+                          capture_output=True, text=True)
+    assert done.returncode == 2
+    assert done.stderr.strip().endswith("controller.name: 'h2' has no boundary_layer")
+    assert done.stderr.count("disturbance.yaml") == 1, done.stderr

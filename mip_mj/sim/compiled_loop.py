@@ -15,9 +15,9 @@ from mip_mj.sim import native
 from mip_mj.sim.step import (
     Events,
     Law,
-    Limits,
     Log,
     MjViews,
+    StepLimits,
     apply_forces_jit,
     delayed_jit,
     fallen_jit,
@@ -72,7 +72,7 @@ def run_chunk(k0, k1, w0, n_ctrl, ptrs, ratio, law, mj, log, noise, events, ring
     """Control steps k0 … k1 − 1 (:mod:`mip_mj.sim.step`, one period each); returns (k, outcome).
     ``ptrs`` = (model, data) addresses; ``mj`` :class:`MjViews`; ``log`` :class:`Log`; ``noise``
     the window's sensor noise (0 rows: none); ``events`` :class:`Events`; ``ring`` the delayed
-    commands ((d, 2), d = control delay); ``limits`` :class:`Limits`; ``law`` :class:`Law`."""
+    commands ((d, 2), d = control delay); ``limits`` :class:`StepLimits`; ``law`` :class:`Law`."""
     full_log = log.qpos.shape[0] > 1  # else one row, overwritten (a verdict-only episode)
     n_events = events.step.shape[0]
     for k in range(k0, k1):
@@ -194,7 +194,7 @@ def stepper(ep: LoopEpisode, pl: Plan) -> Callable[[int], bool]:
     log = Log(traj.t, traj.state, traj.measured, traj.reference, traj.u_cmd, traj.u, traj.disturbance,
               traj.signals, traj.qpos)
     noise = ep.noise if ep.noise is not None else np.zeros((0, 6))
-    limits = Limits(float(ep.limit), float(ep.fall), 0.5 * ep.sim.control_period)
+    limits = StepLimits(float(ep.limit), float(ep.fall), 0.5 * ep.sim.control_period)
     current, ptrs = np.zeros(8), (m._address, d._address)
     law = Law(pl.kernel.law, pl.kernel.params, pl.kernel.state)
 

@@ -12,7 +12,7 @@ MuJoCo reset its data (:func:`reset_by_mujoco`).
 Each function is plain Python, called as such by the Python loop, and has a compiled twin
 (``*_jit``, numba, inlined) made from the same source for the compiled loops: one
 description, the same floats on both paths. The records below name what a compiled loop is
-handed (:class:`MjViews`, :class:`Log`, :class:`Events`, :class:`Limits`, :class:`Law`).
+handed (:class:`MjViews`, :class:`Log`, :class:`Events`, :class:`StepLimits`, :class:`Law`).
 """
 
 from __future__ import annotations
@@ -116,7 +116,7 @@ class Events(NamedTuple):
     current: np.ndarray
 
 
-class Limits(NamedTuple):
+class StepLimits(NamedTuple):
     """The episode's constants: torque limit (N·m), fall angle (rad), half a control period (s)."""
 
     torque: float

@@ -71,10 +71,8 @@ def rise_time(t: np.ndarray, y: np.ndarray, start: float, target: float, t0: flo
 
     Parameters
     ----------
-    t : numpy.ndarray
-        Sample times, s, ascending.
-    y : numpy.ndarray
-        The signal at ``t``.
+    t, y : numpy.ndarray
+        Sample times (s, ascending) and the signal, as for :func:`settling_time`.
     start, target : float
         Where the response starts and where it goes, in the units of ``y``.
     t0 : float
