@@ -2,7 +2,7 @@
 
     pip install -e '.[rl]'
     python examples/train_ppo.py [--envs 16] [--max-minutes 25] [--timesteps 20000000] [--seed 0]
-                                 [--lr-decay] [--out runs/ppo] [--ship] [--episodes 256]
+                                 [--lr-decay] [--nominal] [--out runs/ppo] [--ship] [--episodes 256]
     # the shipped policy: --max-minutes 25 --lr-decay --timesteps 5500000 --out runs/ppo2
 
 Trains stable-baselines3 PPO on :class:`mip_mj.gym.batched.BatchedMipMjEnv` (``--envs``
@@ -46,6 +46,8 @@ from mip_mj.verdict.outcome import evaluate
 SCENARIO = "learned"
 #: Training episodes: 5 s (the randomized pulse starts within 0.5–4 s).
 TRAIN_OVERRIDES = ["sim.duration=5.0"]
+#: ``--nominal``: every training robot is Table 1's (no ±25 % draw); starts and pulses still vary.
+NOMINAL_OVERRIDES = ["robot.randomize=null"]
 EVAL_SEEDS = range(10_000, 10_064)
 
 
@@ -72,7 +74,8 @@ def train(args: argparse.Namespace, out: Path) -> dict:
     from mip_mj.gym.sb3 import Sb3VecEnv, SkipPolicy, mlp_of
 
     torch.set_num_threads(1)
-    vec = BatchedMipMjEnv(args.envs, SCENARIO, TRAIN_OVERRIDES, randomize=Randomization())
+    overrides = TRAIN_OVERRIDES + (NOMINAL_OVERRIDES if args.nominal else [])
+    vec = BatchedMipMjEnv(args.envs, SCENARIO, overrides, randomize=Randomization())
     env = Sb3VecEnv(vec)
     env.seed(args.seed)
 
@@ -114,7 +117,7 @@ def train(args: argparse.Namespace, out: Path) -> dict:
             "ppo": {"policy": "SkipPolicy" if args.skip else "MlpPolicy", "net_arch": [64, 64], "n_steps": 256,
                     "batch_size": 512, "n_epochs": 10, "gamma": 0.99, "gae_lambda": 0.95, "lr": args.lr,
                     "lr_decay_to_0_at": args.timesteps if args.lr_decay else None, "log_std_init": args.log_std},
-            "scenario": SCENARIO, "training_overrides": TRAIN_OVERRIDES,
+            "scenario": SCENARIO, "training_overrides": overrides, "nominal": args.nominal,
             "randomization": {k: (dict(v) if k == "initial" else v) for k, v in vars(Randomization()).items()},
             "reward": vars(V1_REWARD), "timesteps": int(model.num_timesteps), "train_wall_s": round(wall, 1),
             "kept": best, "evaluations": evals, "torch": torch.__version__, "threads": 1}
@@ -144,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--log-std", type=float, default=-4.0,
                    help="initial log std of the exploration noise, in action units (−4: 0.046 N·m)")
     p.add_argument("--skip", type=int, default=1, help="1: SkipPolicy (the previous action fed to the output)")
+    p.add_argument("--nominal", action="store_true",
+                   help="train on Table 1's robot only (no domain randomization of the parameters)")
     p.add_argument("--verbose", type=int, default=0, help="stable-baselines3's (1: its training log)")
     p.add_argument("--out", default="runs/ppo")
     p.add_argument("--ship", action="store_true", help="copy the policy and its record into controllers/")

@@ -8,22 +8,25 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import TYPE_CHECKING
 
-from mip_mj import scenario as scenario_mod
-from mip_mj.cli import options, preflight
+from mip_mj.cli import options
 from mip_mj.cli.exit_codes import Exit, command
-from mip_mj.controllers import Controller
 from mip_mj.errors import RunFailedError, UsageError, one_line
-from mip_mj.logs.recording import Outputs, run_logged
-from mip_mj.scenario import Scenario
-from mip_mj.sim.trajectory import Status
-from mip_mj.verdict.summary import compare, side_by_side, text
+from mip_mj.scenario.shipped import ListShipped
+
+# The physics, the controllers and the logs are imported where they are used, once the
+# arguments are parsed: ``--help`` and ``--list`` load none of them (docs/performance.md).
+if TYPE_CHECKING:
+    from mip_mj.controllers import Controller
+    from mip_mj.logs.recording import Outputs
+    from mip_mj.scenario import Scenario
 
 
 def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog=prog, description=__doc__)
     p.add_argument("scenario", help="scenario YAML file, or a shipped scenario's name (--list)")
-    p.add_argument("--list", action=scenario_mod.ListShipped)
+    p.add_argument("--list", action=ListShipped)
     p.add_argument("--out", help="output folder (default: the scenario's logging.out, 'logs')")
     p.add_argument("--seed", type=int, help="episode seed (randomization, noise); overrides the scenario's")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -43,6 +46,10 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller, Outputs, st
     and design its controller, before any run (what cannot be made is bad input); with the
     logs it will write (none for ``--compare``) and, unless comparing, the analysis line it
     printed (:func:`mip_mj.cli.preflight.announce`)."""
+    from mip_mj import scenario as scenario_mod
+    from mip_mj.cli import preflight
+    from mip_mj.logs.recording import Outputs
+
     limits = options.apply(args)
     overrides = list(args.set) + (["logging.npz=true"] if args.npz else [])
     if args.seed is not None:
@@ -57,6 +64,9 @@ def prepare(args: argparse.Namespace) -> tuple[Scenario, Controller, Outputs, st
 
 def compared(records: list[dict], as_json_out: bool) -> int:
     """Print ``run --compare``'s records (side by side, or as JSON); its exit code."""
+    from mip_mj.sim.trajectory import Status
+    from mip_mj.verdict.summary import side_by_side
+
     if as_json_out:
         print(json.dumps(records, indent=2))
     else:
@@ -71,6 +81,10 @@ def compared(records: list[dict], as_json_out: bool) -> int:
 @command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> int:
     args = parse_args(argv, prog)
+    from mip_mj.logs.recording import run_logged
+    from mip_mj.sim.trajectory import Status
+    from mip_mj.verdict.summary import compare, text
+
     sc, ctrl, outputs, analysis = prepare(args)
     if args.compare:
         names = [n.strip() for n in args.compare.split(",") if n.strip()]

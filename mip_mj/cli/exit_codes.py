@@ -18,9 +18,8 @@ from collections.abc import Callable
 from enum import IntEnum
 from typing import Any, TextIO
 
-import mujoco
-
 from mip_mj.errors import BadInputError, Interrupted, RunFailedError, WriterStalledError, one_line
+from mip_mj.robot import mujoco_log
 
 
 class Exit(IntEnum):
@@ -55,14 +54,6 @@ def _stalled(e: BaseException | None) -> bool:
             return True
         e = e.__cause__ or e.__context__
     return False
-
-
-def _no_mujoco_log_file() -> None:
-    """MuJoCo appends its warnings to ``MUJOCO_LOG.TXT`` in the current folder (a rejected model
-    would leave one behind: bad input writes nothing); they still go to the console."""
-    config = mujoco.MjLogConfig.get()
-    config.logto_file = False
-    mujoco.MjLogConfig.set(config)
 
 
 class _StdoutWhoseReaderMayLeave:
@@ -107,7 +98,7 @@ def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
         argv = list(sys.argv[1:] if argv is None else argv)
         debug = "--debug" in argv
         argv = [a for a in argv if a != "--debug"]
-        _no_mujoco_log_file()
+        mujoco_log.keep_off_disk()
         previous = None
         try:
             previous = signal.signal(signal.SIGTERM, _on_sigterm)

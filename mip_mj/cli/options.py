@@ -6,11 +6,25 @@ from __future__ import annotations
 
 import argparse
 import importlib
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from mip_mj import controllers
-from mip_mj.cli.preflight import DEFAULT_MAX_LOG_MB, DEFAULT_MAX_MEMORY_MB, Limits
 from mip_mj.errors import UsageError, one_line
-from mip_mj.scenario import Scenario
+
+if TYPE_CHECKING:
+    from mip_mj.scenario import Scenario
+
+#: Default limits (MiB), raised with ``--max-memory`` / ``--max-log-size``.
+DEFAULT_MAX_MEMORY_MB = 4096
+DEFAULT_MAX_LOG_MB = 4096
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The most memory (MiB) one episode may take, and the most log bytes (MiB) it may write."""
+
+    max_memory_mb: float = DEFAULT_MAX_MEMORY_MB
+    max_log_mb: float = DEFAULT_MAX_LOG_MB
 
 
 def add_to(p: argparse.ArgumentParser) -> None:
@@ -27,6 +41,7 @@ def add_to(p: argparse.ArgumentParser) -> None:
 def apply(args: argparse.Namespace) -> Limits:
     """Import and allow the ``--plugin`` modules (UsageError when one cannot be imported);
     returns the size limits."""
+    from mip_mj import controllers  # here, after the arguments: ``--help`` loads no controller
     for module in args.plugin:
         try:
             importlib.import_module(module)

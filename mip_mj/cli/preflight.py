@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 from mip_mj.analysis import sampled_loop as sampled
 from mip_mj.analysis.stability import law_of
+from mip_mj.cli.options import Limits
 from mip_mj.controllers import Controller
 from mip_mj.errors import ScenarioError, one_line
 from mip_mj.robot.plant import MODEL_PATH, model_spec
@@ -18,9 +19,6 @@ from mip_mj.scenario import Scenario
 from mip_mj.sim.setup import make_controller
 
 MB = 1 << 20
-#: Default limits (MiB), raised with ``--max-memory`` / ``--max-log-size``.
-DEFAULT_MAX_MEMORY_MB = 4096
-DEFAULT_MAX_LOG_MB = 4096
 #: The interpreter with numpy, MuJoCo, Rerun and foxglove loaded, and what a run holds besides
 #: its samples (peak RSS of `mip-mj run disturbance --set sim.duration=1 --set disturbances=[]`:
 #: 364 MiB, /usr/bin/time -v; 2026-12-13).
@@ -36,14 +34,6 @@ WHOLE_PER_SAMPLE_B = 820
 #: protobuf form, 232 B per sample; 748.9 MB of .rrd, 208 B, streamed with stepwise series).
 MCAP_PER_SAMPLE_B = 235
 RRD_PER_SAMPLE_B = 210
-
-
-@dataclass(frozen=True)
-class Limits:
-    """The most memory (MiB) one episode may take, and the most log bytes (MiB) it may write."""
-
-    max_memory_mb: float = DEFAULT_MAX_MEMORY_MB
-    max_log_mb: float = DEFAULT_MAX_LOG_MB
 
 
 @dataclass(frozen=True)

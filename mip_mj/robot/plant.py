@@ -19,8 +19,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from mip_mj.robot import mujoco_log
 from mip_mj.robot.params import NOMINAL, MipParams
 from mip_mj.robot.plant_kernel import read_state
+
+mujoco_log.apply()  # a command's MuJoCo writes no MUJOCO_LOG.TXT
 
 #: models/mip.xml, shipped inside the package as ``mip_mj.models`` (an editable install, a wheel
 #: and a source checkout find the same file).

@@ -7,7 +7,6 @@ raised as :class:`ScenarioError`, one line per problem, naming the file and the 
 
 from __future__ import annotations
 
-import argparse
 import re
 from pathlib import Path
 from typing import Any
@@ -106,26 +105,6 @@ def locate(name: str | Path) -> Path:
         return found
     raise ScenarioError(f"{name}: no such file, and no shipped scenario of that name "
                         f"(shipped: {', '.join(shipped.scenario_names())})")
-
-
-def describe_shipped() -> str:
-    """One line per shipped scenario: its name and description."""
-    lines = []
-    for name in shipped.scenario_names():
-        sc = load(name)
-        lines.append(f"{name:14s} {sc.description}")
-    return "\n".join(lines)
-
-
-class ListShipped(argparse.Action):
-    """``--list``: print the shipped scenarios and exit (before the scenario is required)."""
-
-    def __init__(self, option_strings: list[str], dest: str, **kwargs: Any) -> None:
-        super().__init__(option_strings, dest, nargs=0, help="list the shipped scenarios and exit")
-
-    def __call__(self, parser: argparse.ArgumentParser, *args: Any) -> None:
-        print(describe_shipped())
-        parser.exit(0)
 
 
 def load(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> Scenario:
