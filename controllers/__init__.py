@@ -6,7 +6,7 @@ Nothing here imports MuJoCo, so a controller runs on the linear model and on the
 """
 
 # Importing the modules registers the built-in controllers.
-from mip_mj.controllers import discrete, h2, pid, policy, robust, smc, surface  # noqa: F401
+from mip_mj.controllers import discrete, h2, integral, pid, policy, robust, smc, surface  # noqa: F401
 from mip_mj.controllers.base import (
     Controller,
     DesignContext,

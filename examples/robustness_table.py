@@ -1,13 +1,19 @@
-"""The README's robustness table: each controller on the ideal robot at 1 kHz (robustness.yaml)
-and on the robot as built (realistic.yaml: DC motors, IMU and encoders into a Kalman filter,
-200 Hz, one period of delay), measured, never copied.
+"""The robustness tables, measured, never copied:
+
+- ``--table realism`` (the README's): each controller on the ideal robot at 1 kHz
+  (robustness.yaml) and on the robot as built (realistic.yaml: DC motors, IMU and encoders into
+  a complementary filter, 200 Hz, one period of delay);
+- ``--table learned`` (docs/gymnasium.md): the learned policies and the designed laws at 100 Hz
+  on learned.yaml's robots, with a uniform ±25 % sweep beside the corners.
 
 For each (controller, robot): a 256-corner sweep of the ±25 % box with the 1 N·m pulse
 (``python -m mip_mj.sweep ... --set sweep.method=corners -n 256``) gives the corners holding,
-falls, limit cycles and the p95 pulse tilt; ``python -m mip_mj.falsify ... --budget B`` the worst
-margin the search finds. Run from the repository root:
+falls, limit cycles and the p95 pulse tilt; for ``learned``, a 256-draw uniform sweep
+(``python -m mip_mj.sweep learned -n 256``) the uniform FAIL-free count, its falls, limit cycles
+and pulse tilt; ``python -m mip_mj.falsify ... --budget B`` the worst margin the search finds.
+Run from the repository root:
 
-    python examples/robustness_table.py --out runs/table [--budget 64] [--workers 2]
+    python examples/robustness_table.py --out runs/table [--table realism] [--budget 64] [--workers 2]
 
 It prints the Markdown table and writes it to OUT/table.md (each run's files under OUT/).
 """
@@ -29,6 +35,17 @@ CONTROLLERS = (
     ("robust (one Lyapunov function)", ["controller.name=robust", "controller.params={}"]),
 )
 ROBOTS = (("ideal, 1 kHz", "robustness"), ("as built, 200 Hz", "realistic"))
+#: The learned table's rows (learned.yaml, 100 Hz); H₂-SMC with the gains robustness.yaml gives it.
+NOMINAL_POLICY = "controllers/ppo_policy_nominal.npz"
+LEARNED = (
+    ("PPO, domain randomization (shipped `policy`)", ["controller.name=policy"]),
+    ("PPO, nominal robot only", ["controller.name=policy", f"controller.params={{path: {NOMINAL_POLICY}}}"]),
+    ("`lqr_delay` (discrete LQR baseline)", ["controller.name=lqr_delay", "controller.params={}"]),
+    ("H₂-SMC, default δ", ["controller.name=h2smc", "controller.params={epsilon: 0.75, k: 0.05}"]),
+    ("H₂-SMC, paper δ = 0.001",
+     ["controller.name=h2smc", "controller.params={epsilon: 0.75, k: 0.05, boundary_layer: 0.001}"]),
+)
+TABLES = {"realism": (CONTROLLERS, ROBOTS), "learned": (LEARNED, (("100 Hz", "learned"),))}
 
 
 def run(args: list[str]) -> subprocess.CompletedProcess:
@@ -39,7 +56,15 @@ def sets(values: list[str]) -> list[str]:
     return [a for v in values for a in ("--set", v)]
 
 
-def cell(out: Path, robot: str, values: list[str], budget: int, workers: int) -> dict:
+def uniform(out: Path, robot: str, values: list[str], workers: int) -> dict:
+    """The scenario's own uniform sweep of 256 draws: FAIL-free, falls, limit cycles, pulse tilt."""
+    run(["mip_mj.sweep", robot, "-n", "256", "--workers", str(workers), "--out", str(out), *sets(values)])
+    s = json.loads((out / "summary.json").read_text())
+    return {"uniform_holding": round(s["success_rate"] * s["episodes"]), "uniform_falls": s["falls"],
+            "uniform_limit_cycles": s["limit_cycles"], "uniform_p95_tilt": s["p95_abs_phi_deg"]}
+
+
+def cell(out: Path, robot: str, values: list[str], budget: int, workers: int, with_uniform: bool) -> dict:
     sweep, search = out / "sweep", out / "falsify"
     done = run(["mip_mj.sweep", robot, "-n", "256", "--workers", str(workers), "--out", str(sweep),
                 "--set", "sweep.method=corners", *sets(values)])
@@ -54,7 +79,7 @@ def cell(out: Path, robot: str, values: list[str], budget: int, workers: int) ->
     return {"holding": round(s["success_rate"] * s["episodes"]), "episodes": s["episodes"], "falls": s["falls"],
             "limit_cycles": s["limit_cycles"], "p95_tilt": s["p95_abs_phi_deg"], "min_margin": s["min_margin"],
             "falsify_found": f.get("found_failure"), "falsify_first": f.get("episodes_to_first_failure"),
-            "falsify_worst": worst}
+            "falsify_worst": worst, **(uniform(out / "uniform", robot, values, workers) if with_uniform else {})}
 
 
 def row(label: str, robot: str, c: dict) -> str:
@@ -64,8 +89,10 @@ def row(label: str, robot: str, c: dict) -> str:
         return f"| {label} | {robot} | — | — | — | — | — | {c['error']} |"
     found = (f"worst {c['falsify_worst']:+.3f}, first failure at episode {c['falsify_first']}"
              if c["falsify_found"] else f"no failure, closest {c['falsify_worst']:+.3f}")
+    uniform_cells = (f" {c['uniform_holding']}/256 | {c['uniform_falls']} | {c['uniform_limit_cycles']} | "
+                     f"{c['uniform_p95_tilt']:.1f}° |" if "uniform_holding" in c else "")
     return (f"| {label} | {robot} | {c['holding']}/{c['episodes']} | {c['falls']} | {c['limit_cycles']} | "
-            f"{c['p95_tilt']:.1f}° | {c['min_margin']:+.3f} | {found} |")
+            f"{c['p95_tilt']:.1f}° |{uniform_cells} {c['min_margin']:+.3f} | {found} |")
 
 
 def main() -> int:
@@ -74,15 +101,21 @@ def main() -> int:
     p.add_argument("--budget", type=int, default=64)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--rows", type=int, nargs="*", help="controller rows to run (0-based; default all)")
+    p.add_argument("--table", choices=sorted(TABLES), default="realism")
     a = p.parse_args()
-    lines = ["| controller | robot | corners holding | falls | limit cycles | p95 max tilt | smallest margin | "
-             f"worst-case search ({a.budget} episodes) |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    controllers, robots = TABLES[a.table]
+    with_uniform = a.table == "learned"
+    extra = (" uniform FAIL-free | uniform falls | uniform limit cycles | uniform p95 max tilt |",
+             " --- | --- | --- | --- |")
+    lines = ["| controller | robot | corners holding | falls | limit cycles | p95 max tilt |"
+             f"{extra[0] if with_uniform else ''} smallest corner margin | worst-case search ({a.budget} episodes) |",
+             "| --- | --- | --- | --- | --- | --- |" + (extra[1] if with_uniform else "") + " --- | --- |"]
     results = {}
-    for i, (label, values) in enumerate(CONTROLLERS):
+    for i, (label, values) in enumerate(controllers):
         if a.rows and i not in a.rows:
             continue
-        for j, (robot_label, robot) in enumerate(ROBOTS):
-            c = cell(a.out / f"{i}{j}", robot, values, a.budget, a.workers)
+        for j, (robot_label, robot) in enumerate(robots):
+            c = cell(a.out / f"{i}{j}", robot, values, a.budget, a.workers, with_uniform)
             results[f"{label} / {robot_label}"] = c
             lines.append(row(label, robot_label, c))
             print(lines[-1], flush=True)

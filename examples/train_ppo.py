@@ -4,6 +4,8 @@
     python examples/train_ppo.py [--envs 16] [--max-minutes 25] [--timesteps 20000000] [--seed 0]
                                  [--lr-decay] [--nominal] [--out runs/ppo] [--ship] [--episodes 256]
     # the shipped policy: --max-minutes 25 --lr-decay --timesteps 5500000 --out runs/ppo2
+    # the nominal-robot policy: --nominal --max-minutes 25 --lr-decay --timesteps 5500000 --out runs/ppo_nominal
+    #                           --ship --ship-as controllers/ppo_policy_nominal.npz
 
 Trains stable-baselines3 PPO on :class:`mip_mj.gym.batched.BatchedMipMjEnv` (``--envs``
 robots of ``MipMj-v1`` stepped in one compiled call, in this process; torch on one thread:
@@ -11,10 +13,13 @@ one core in all) on ``scenarios/learned.yaml`` (100 Hz) in 5 s episodes, each wi
 draw of every Table 1 parameter, a random start and a random matched pulse
 (:class:`mip_mj.gym.randomize.Randomization`). Every ``--eval-every`` steps the policy's
 verdicts on 64 robots of the scenario itself (12 s, the 1 N·m pulse at 4.5 s; seeds 10000–10063,
-not the sweep's) are measured, and the best so far is kept. Writes ``OUT/policy.npz`` (the MLP,
-:class:`mip_mj.controllers.policy.Mlp`), ``OUT/policy.json`` (command, seed, steps, wall time,
-evaluations) and ``OUT/ppo.zip``; ``--ship`` copies the policy and its record to
-``controllers/ppo_policy.{npz,json}`` (what ``controller.name: policy`` runs). Then sweeps
+not the sweep's) are measured, and the best so far is kept; ``--nominal`` trains on Table 1's
+robot alone (no ±25 % draw; starts and pulses still random) and keeps the best on that robot.
+``--reselect`` trains nothing: it keeps again the best of the candidates a run saved in ``--out``.
+Writes ``OUT/policy.npz`` (the MLP, :class:`mip_mj.controllers.policy.Mlp`), ``OUT/policy.json``
+(command, seed, steps, wall time, evaluations) and ``OUT/ppo.zip``; ``--ship`` copies the policy
+and its record to ``controllers/ppo_policy.{npz,json}`` (what ``controller.name: policy`` runs;
+``--ship-as`` elsewhere). Then sweeps
 ``--episodes`` uniform robots (master seed 2024) with the policy and prints the command.
 Not part of CI.
 
@@ -51,12 +56,14 @@ NOMINAL_OVERRIDES = ["robot.randomize=null"]
 EVAL_SEEDS = range(10_000, 10_064)
 
 
-def evaluate_policy(path: Path) -> dict:
+def evaluate_policy(path: Path, nominal: bool = False) -> dict:
     """The verdicts of the policy at ``path`` on the scenario's robots of :data:`EVAL_SEEDS`: the
     fraction that passes, the failed requirements, the median margin (a fall's is in [−2, −1],
-    higher the later it falls), by which the best policy is kept."""
-    sc = scenario_mod.load(SCENARIO, [f"controller.params={{path: {path}}}"])
-    outcomes = [evaluate(sc, simulate(sc, seed=s)) for s in EVAL_SEEDS]
+    higher the later it falls), by which the best policy is kept. ``nominal``: on Table 1's robot
+    only (one episode: the scenario has no other draw), so that a policy trained without domain
+    randomization is also chosen without it."""
+    sc = scenario_mod.load(SCENARIO, [f"controller.params={{path: {path}}}", *(NOMINAL_OVERRIDES if nominal else [])])
+    outcomes = [evaluate(sc, simulate(sc, seed=s)) for s in (EVAL_SEEDS[:1] if nominal else EVAL_SEEDS)]
     failed: dict[str, int] = {}
     for o in outcomes:
         for f in o.failures:
@@ -101,7 +108,8 @@ def train(args: argparse.Namespace, out: Path) -> dict:
         nonlocal best
         candidate = out / f"candidate_{steps}.npz"
         mlp_of(model, vec.limit, cp).save(candidate)
-        score = {"steps": steps, "wall_s": round(time.perf_counter() - t0, 1), **evaluate_policy(candidate)}
+        score = {"steps": steps, "wall_s": round(time.perf_counter() - t0, 1),
+                 **evaluate_policy(candidate, args.nominal)}
         evals.append(score)
         print(json.dumps(score), flush=True)
         if (score["success"], score["median_margin"]) > (best["success"], best.get("median_margin", -9.0)):
@@ -134,6 +142,20 @@ def sweep(episodes: int, policy: Path, out: Path) -> dict:
             **{k: summary.get(k) for k in keys}}
 
 
+def reselect(out: Path, nominal: bool) -> dict:
+    """Keep again, among the candidates a run saved in ``out`` (``candidate_STEPS.npz``), the best
+    by :func:`evaluate_policy` (``nominal``: on Table 1's robot): for a run whose evaluations
+    were not the ones its robots call for (a ``--nominal`` run of a version that scored on ±25 %)."""
+    scores = []
+    for path in sorted(out.glob("candidate_*.npz"), key=lambda p: int(p.stem.split("_")[1])):
+        scores.append({"steps": int(path.stem.split("_")[1]), **evaluate_policy(path, nominal)})
+        print(json.dumps(scores[-1]), flush=True)
+    best = max(scores, key=lambda s: (s["success"], s["median_margin"]))
+    (out / "policy.npz").write_bytes((out / f"candidate_{best['steps']}.npz").read_bytes())
+    return {"command": "python examples/train_ppo.py " + " ".join(map(shlex.quote, sys.argv[1:])),
+            "nominal": nominal, "evaluations": scores, "kept": best}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--envs", type=int, default=16, help="robots stepped together")
@@ -152,18 +174,28 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--verbose", type=int, default=0, help="stable-baselines3's (1: its training log)")
     p.add_argument("--out", default="runs/ppo")
     p.add_argument("--ship", action="store_true", help="copy the policy and its record into controllers/")
+    p.add_argument("--ship-as", default=str(SHIPPED_POLICY), help="where --ship copies it (.npz, its .json beside)")
+    p.add_argument("--reselect", action="store_true",
+                   help="train nothing: keep again the best of the candidates saved in --out (see reselect)")
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    record = train(args, out)
+    if args.reselect:
+        record = json.loads((out / "policy.json").read_text())
+        record["reselected"] = reselect(out, args.nominal)
+        record["kept"] = record["reselected"]["kept"]
+    else:
+        record = train(args, out)
     if args.episodes:
-        record["sweep"] = sweep(args.episodes, out / "policy.npz", out / "sweep")
+        folder = out / ("sweep_reselected" if args.reselect else "sweep")
+        record["sweep"] = sweep(args.episodes, out / "policy.npz", folder)
     (out / "policy.json").write_text(json.dumps(record, indent=2) + "\n")
     print(json.dumps({k: record[k] for k in ("timesteps", "train_wall_s", "kept")}, indent=2))
     if args.ship:
-        SHIPPED_POLICY.write_bytes((out / "policy.npz").read_bytes())
-        SHIPPED_POLICY.with_suffix(".json").write_text(json.dumps(record, indent=2) + "\n")
-        print(f"shipped    {SHIPPED_POLICY} (+ .json)")
+        target = Path(args.ship_as)
+        target.write_bytes((out / "policy.npz").read_bytes())
+        target.with_suffix(".json").write_text(json.dumps(record, indent=2) + "\n")
+        print(f"shipped    {target} (+ .json)")
     return 0
 
 

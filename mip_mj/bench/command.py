@@ -32,6 +32,7 @@ import numpy as np
 
 from mip_mj import controllers
 from mip_mj.bench.replay import replay as replay_physics
+from mip_mj.bench.startup import startup, startup_lines
 from mip_mj.bench.sweep import sweep_1000, sweep_costs, sweep_lines
 from mip_mj.bench.timing import BareStep, best_of, command_wall_s, cpu_name, first_run_s, paired
 from mip_mj.cli.exit_codes import Exit, command
@@ -148,6 +149,7 @@ def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str,
     if sweep_1000_episodes:
         res["sweep"]["sweep_1000"] = sweep_1000()
     res["command_wall_s"] = command_wall_s([DISTURBANCE], repeat=2 if quick else 3)
+    res["startup"] = startup(repeat=3 if quick else 7)
     from mip_mj.gym.throughput import throughput  # robot-steps/s: the batched env, Sync/Async, bare physics
 
     res["gym_vector_steps_per_s"] = throughput(16, 100 if quick else 300,
@@ -206,6 +208,7 @@ def table(r: dict[str, Any]) -> str:
     lines += [f"python -m mip_mj.run disturbance, whole process: {r['command_wall_s']:.2f} s (warm numba cache), "
               f"{r['command_first_run_s']:.2f} s (empty cache: the first run after install)",
               f"linear model, H2-SMC, 10 s at 1 kHz: {r['linear_10s_episode_s']:.3f} s"]
+    lines += startup_lines(r["startup"])
     g = r["gym_vector_steps_per_s"]
     lines.append("Gymnasium, 16 robots at 100 Hz, robot-steps/s: " + ", ".join(f"{k} {v:,.0f}" for k, v in g.items())
                  + " (bare: one robot's mj_step for the same physics)")

@@ -1,0 +1,55 @@
+"""What a user waits for before and around the physics (issue 27), as ratios to the import
+floor measured in the same run: the floor is ``python -c "import mujoco, numpy, scipy.linalg,
+numba"`` (what any MuJoCo + numba program pays), against ``python -m mip_mj.run --help`` and
+the main command, ``python -m mip_mj.run disturbance`` (12 s simulated, MCAP + Rerun written),
+with its log writer started with the command and, beside it, forked with the first chunk
+(``MIP_MJ_EARLY_WRITER=0``, as before). The commands are timed in turn, ``repeat`` rounds, and
+the median of each taken, so that every figure met the same load."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+FLOOR = [sys.executable, "-c", "import mujoco, numpy, scipy.linalg, numba"]
+
+
+def _wall_s(cmd: list[str], env: dict[str, str] | None = None) -> float:
+    t = time.perf_counter()
+    subprocess.run(cmd, env=env, check=True, capture_output=True)
+    return time.perf_counter() - t
+
+
+def startup(repeat: int = 5) -> dict[str, float]:
+    """Median whole-process wall times (s) of the floor, ``run --help`` and the main command
+    (early writer, and forked writer), and each command's ratio to the floor."""
+    folder = tempfile.mkdtemp(prefix="mip-bench-startup-")
+    run = [sys.executable, "-m", "mip_mj.run"]
+    main = [*run, "disturbance", "--out", folder]
+    cases = {"import_floor_s": (FLOOR, None), "run_help_s": ([*run, "--help"], None),
+             "main_command_s": (main, None),
+             "main_command_forked_writer_s": (main, {**os.environ, "MIP_MJ_EARLY_WRITER": "0"})}
+    times: dict[str, list[float]] = {k: [] for k in cases}
+    try:
+        _wall_s(main)  # the numba cache and the OS's file cache warm, once
+        for _ in range(repeat):
+            for k, (cmd, env) in cases.items():
+                times[k].append(_wall_s(cmd, env))
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    out = {k: statistics.median(v) for k, v in times.items()}
+    floor = out["import_floor_s"]
+    out.update({k.removesuffix("_s") + "_over_floor": out[k] / floor for k in list(cases)[1:]})
+    return out
+
+
+def startup_lines(s: dict[str, float]) -> list[str]:
+    return [f"start-up (median of rounds in turn): import floor {s['import_floor_s']:.2f} s; run --help "
+            f"{s['run_help_s']:.2f} s ({s['run_help_over_floor']:.2f}× the floor); python -m mip_mj.run disturbance "
+            f"{s['main_command_s']:.2f} s ({s['main_command_over_floor']:.2f}×), with the writer forked at the first "
+            f"chunk {s['main_command_forked_writer_s']:.2f} s ({s['main_command_forked_writer_over_floor']:.2f}×)"]
