@@ -19,9 +19,10 @@ A, B = state_space(NOMINAL)
 DT, DELAY = 0.005, 1
 
 
-def run(ctrl, dt, delay, seconds, x0, d=np.zeros(2)):
+def run(ctrl, dt, delay, seconds, x0, d=(0.0, 0.0)):
     """The nominal linear loop, a constant wheel torque ``d`` (N·m) added to the applied command."""
     Phi, Gam = discretize(A, B, dt)
+    d = np.asarray(d, float)
     ctrl.reset()
     x, pending, xs, us = np.asarray(x0, float), [np.zeros(2)] * delay, [], []
     for k in range(round(seconds / dt)):
