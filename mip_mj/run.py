@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING
 from mip_mj.cli import options
 from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.errors import RunFailedError, UsageError, one_line
-from mip_mj.logs import early_writer
 from mip_mj.scenario.shipped import ListShipped
 
 # The physics, the controllers and the logs are imported where they are used, once the
@@ -82,16 +81,6 @@ def compared(records: list[dict], as_json_out: bool) -> int:
 @command
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> int:
     args = parse_args(argv, prog)
-    logged = not args.compare and not (args.no_mcap and args.no_rerun)
-    if logged:  # the log writer imports its modules on the other core while this one imports the physics
-        early_writer.prestart()
-    try:
-        return _main(args)
-    finally:
-        early_writer.discard()  # one that got no job (bad input, no logs): it wrote nothing
-
-
-def _main(args: argparse.Namespace) -> int:
     from mip_mj.logs.recording import run_logged
     from mip_mj.sim.trajectory import Status
     from mip_mj.verdict.summary import compare, text

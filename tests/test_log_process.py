@@ -72,44 +72,16 @@ def test_a_fresh_run_process_uses_the_writer():
     assert subprocess.run([sys.executable, "-c", threaded], capture_output=True, text=True).stdout.strip() == "False"
 
 
-#: ``python -m mip_mj.run`` that says whether its log writer was the one started with the command.
-SAYS_WHICH_WRITER = textwrap.dedent("""
-    import sys
-    from mip_mj import run
-    from mip_mj.logs import early_writer
-    hand_over = early_writer.Prestarted.hand_over
-
-    def said(self, *args):
-        print("prestarted writer", file=sys.stderr)
-        hand_over(self, *args)
-
-    early_writer.Prestarted.hand_over = said
-    sys.exit(run.main(sys.argv[1:]))
-""")
-
-
 def test_the_writers_logs_are_the_in_process_sinks(tmp_path):
-    """Whether the writer was started with the command, forked with the first chunk, or the sinks
-    ran in the run's process: the same messages."""
-    names = ("prestarted", "forked", "in_process")
-    extras = ({}, {"MIP_MJ_EARLY_WRITER": "0"}, {"MIP_MJ_LOGS_IN_PROCESS": "1"})
-    for name, extra in zip(names, extras, strict=True):
-        r = subprocess.run([sys.executable, "-c", SAYS_WHICH_WRITER, "disturbance", "--set", "sim.duration=12",
-                            "--out", str(tmp_path / name)], capture_output=True, text=True,
-                           env={**os.environ, **extra}, cwd=ROOT)
+    for name, extra in (("writer", {}), ("in_process", {"MIP_MJ_LOGS_IN_PROCESS": "1"})):
+        r = subprocess.run([*RUN, "--set", "sim.duration=12", "--out", str(tmp_path / name)], capture_output=True,
+                           text=True, env={**os.environ, **extra})
         assert r.returncode == 0, r.stderr
-        assert ("prestarted writer" in r.stderr) == (name == "prestarted"), r.stderr
-    for name in names[:2]:
-        compare_logs(tmp_path / name, tmp_path / "in_process")
-
-
-def compare_logs(one: Path, other: Path) -> None:
-    """The recordings and MCAPs in two folders hold the same entities, rows and messages."""
-    a, b = (next(folder.glob("*.rrd")) for folder in (one, other))
+    a, b = (next((tmp_path / name).glob("*.rrd")) for name in ("writer", "in_process"))
     assert _verifies(a) and _verifies(b)
     assert _stats(a) == _stats(b)
     assert len(_stats(a)[0]) > 20
-    la, lb = (mcap_log.read(next(folder.glob("*.mcap"))) for folder in (one, other))
+    la, lb = (mcap_log.read(next((tmp_path / name).glob("*.mcap"))) for name in ("writer", "in_process"))
     assert la.complete and lb.complete and set(la.topics) == set(lb.topics)
     for topic in la.topics:  # every message, exactly (the files differ in their wall-clock origin)
         assert la.topics[topic].keys() == lb.topics[topic].keys()
@@ -151,9 +123,9 @@ def test_a_killed_run_leaves_the_recording_of_what_it_handed_on(tmp_path):
 
 FAILING = textwrap.dedent("""
     import sys
-    import mip_mj.logs.writer_process as lp
+    import mip_mj.logs.log_process as lp
     from mip_mj import run
-    write = lp.write
+    write = lp._write
 
     def failing(*args):  # runs in the writer: its Rerun sink fails at the third chunk, as on a full disk
         import mip_mj.logs.rerun as rerun_log
@@ -168,7 +140,7 @@ FAILING = textwrap.dedent("""
         rerun_log.RerunSink.__call__ = full
         write(*args)
 
-    lp.write = failing  # both ways of starting the writer call it (forked, or prestarted by run)
+    lp._write = failing
     sys.exit(run.main(sys.argv[1:]))
 """)
 

@@ -57,13 +57,3 @@ def test_a_command_runs_without_gl_and_leaves_no_mujoco_log(tmp_path):
     subprocess.run([sys.executable, "-c", "from mip_mj import scenario; from mip_mj.sim.loop import simulate; "
                     f"simulate(scenario.load('nominal', {bad!r}))"], cwd=library, capture_output=True, timeout=300)
     assert (library / "MUJOCO_LOG.TXT").exists()
-
-
-def test_a_writer_started_with_the_command_but_given_no_job_writes_nothing_and_ends(tmp_path):
-    """Bad input (exit 2) after the log writer was prestarted: nothing written, and no process left
-    holding the command's stdout (``subprocess.run`` would wait for it to close)."""
-    out = tmp_path / "out"
-    done = subprocess.run([sys.executable, "-m", "mip_mj.run", "disturbance", "--out", str(out),
-                           "--set", "sim.duration=-1"], capture_output=True, text=True, cwd=tmp_path, timeout=60)
-    assert done.returncode == 2 and "sim.duration" in done.stderr
-    assert sorted(p.name for p in tmp_path.iterdir()) == []

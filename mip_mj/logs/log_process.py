@@ -24,41 +24,142 @@ killed run always left it) and finishes the Rerun recording.
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import mmap
 import multiprocessing
 import os
 import signal
+import sys
 import time
 from collections.abc import Callable
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from mip_mj.logs import early_writer, writer_process
-from mip_mj.logs.early_writer import available  # noqa: F401  (where a writer process can run)
-from mip_mj.logs.writer_process import (  # noqa: F401  (the chunks' packing, used by the tests too)
-    CLOSE,
-    ESTIMATE_FIELDS,
-    FIELDS,
-    SLOTS,
-    STOP,
-    Ring,
-    columns_of,
-    pack,
-    unpack,
-    width,
-)
+from mip_mj.errors import StoppedError
 from mip_mj.sim.trajectory import Trajectory
 
+#: What a chunk carries to the writer, in this order (the Trajectory arrays its sinks read).
+FIELDS = ("t", "state", "reference", "u_cmd", "u", "disturbance", "signals", "qpos")
+#: The same with ``measured``, for logs that record the estimate (``LogProcess(estimate=True)``);
+#: without it the writer's chunks hold the state as ``measured``, as the run's do then.
+ESTIMATE_FIELDS = (*FIELDS, "measured")
+STOP = (signal.SIGINT, signal.SIGTERM)
 READY_TIMEOUT_S = 60.0
+SLOTS = 16  # chunks in flight: the writer may fall 16 simulated seconds behind before the run waits
+CLOSE = b"close"  # the message that ends the logs (then the result, as JSON)
 #: Whether the run waits, at its first chunk, until the writer is ready (has imported rerun and
 #: opened the files, 0.3–0.5 s) before it goes on: off, the run simulates on while the writer
 #: starts (the ring holds 16 s); the bench turns it on, so that the writer's start is a fixed
 #: cost, the same in a long run and a short one, and times it (``last_start_s``, s).
 wait_for_writer = False
 last_start_s = 0.0
+
+
+def available() -> bool:
+    """Whether a log writer process can run here: it needs ``fork`` (Linux; macOS's
+    frameworks are not fork-safe) from a process with one thread (a fork copies only the
+    calling thread, and another's locks with it: a sweep's progress-bar monitor, Ray's
+    threads) that has not imported rerun, and not ``MIP_MJ_LOGS_IN_PROCESS=1`` (the sinks in
+    the run's process, as before)."""
+    if sys.platform != "linux" or "rerun" in sys.modules or os.environ.get("MIP_MJ_LOGS_IN_PROCESS") == "1":
+        return False
+    try:
+        return len(os.listdir("/proc/self/task")) == 1
+    except OSError:
+        return False
+
+
+def _stop(signum: int, _frame: object) -> None:
+    raise StoppedError(signal.Signals(signum).name)
+
+
+def columns_of(traj: Trajectory, fields: tuple[str, ...] = FIELDS) -> dict[str, slice]:
+    """Each field's columns in a packed chunk of ``fields`` (:data:`FIELDS` or :data:`ESTIMATE_FIELDS`)."""
+    widths = [1 if f == "t" else getattr(traj, f).shape[1] for f in fields]
+    at = np.cumsum([0, *widths]).tolist()
+    return {f: slice(a, b) for f, a, b in zip(fields, at[:-1], at[1:], strict=True)}
+
+
+def width(columns: dict[str, slice]) -> int:
+    """Values per sample of a packed chunk."""
+    return max(c.stop for c in columns.values())
+
+
+def pack(chunk: Trajectory, columns: dict[str, slice], out: np.ndarray | None = None) -> np.ndarray:
+    """A chunk as the writer receives it: the fields of ``columns`` one after the other, each
+    its n rows whole (float64, n × columns values; field by field, so each is one contiguous
+    copy), into ``out`` when given."""
+    n = chunk.n
+    block = np.empty(n * width(columns)) if out is None else out
+    for f, c in columns.items():
+        part = block[n * c.start:n * c.stop]
+        part[:] = chunk.t[:n] if f == "t" else getattr(chunk, f)[:n].reshape(-1)
+    return block
+
+
+def unpack(start: int, n: int, block: np.ndarray, template: Trajectory, columns: dict[str, slice]) -> Trajectory:
+    """The chunk of ``n`` samples :func:`pack` packed (its first sample is the episode's
+    ``start``), as a piece of ``template`` (the episode's trajectory: its records and its other
+    arrays), its arrays views of ``block``; ``measured`` is the state where it was not packed."""
+    arrays = {f: block[n * c.start:n * c.stop] if f == "t" else block[n * c.start:n * c.stop].reshape(n, -1)
+              for f, c in columns.items()}
+    arrays.setdefault("measured", arrays["state"])
+    return dataclasses.replace(template, **arrays, n=n, start=start)
+
+
+class Ring:
+    """:data:`SLOTS` chunk-sized slots of memory shared with the writer (anonymous and shared,
+    made before the fork): the run packs a chunk into the next free slot and sends the writer
+    only where it is; the writer gives the slot back once its sinks are done with it. The run
+    waits only when every slot is in flight (the writer :data:`SLOTS` seconds behind)."""
+
+    def __init__(self, width: int, rows: int, slots: int = SLOTS) -> None:
+        self.width, self.rows, self.slots = width, rows, slots
+        self.mem = mmap.mmap(-1, slots * rows * width * 8)
+
+    def view(self, slot: int, n: int) -> np.ndarray:
+        """The room of ``slot`` for a chunk of ``n`` samples (n × width values)."""
+        return np.frombuffer(self.mem, np.float64, count=n * self.width, offset=slot * self.rows * self.width * 8)
+
+
+def _write(make_sinks: Callable[[], Any], model: mujoco.MjModel, traj: Trajectory, columns: dict[str, slice],
+           ring: Ring, chunks: Connection, run_end: Connection, freed: Connection, status: Connection) -> None:
+    """The writer process: the sinks ``make_sinks()`` fed with every chunk that arrives (packed as ``columns``)."""
+    run_end.close()  # only the run may hold its end open: its closing without a result is its death
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the run's to handle
+    signal.signal(signal.SIGTERM, _stop)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP)
+    try:
+        sinks = make_sinks()
+        try:
+            sinks.open(model, traj)
+            status.send(("ready",))
+            while True:
+                try:
+                    head = chunks.recv_bytes()
+                    if head.startswith(CLOSE):
+                        sinks.close(json.loads(head[len(CLOSE):]))
+                        break
+                    start, n, slot = (int(v) for v in np.frombuffer(head, np.int64))
+                    block = ring.view(slot, n) if slot >= 0 else np.frombuffer(chunks.recv_bytes(), np.float64)
+                except (EOFError, OSError):  # the run died (mid-chunk, perhaps): keep what it handed on
+                    sinks.orphaned()
+                    break
+                sinks(unpack(start, n, block, traj, columns))
+                if slot >= 0:
+                    freed.send_bytes(b"")  # the slot is the run's again
+        except BaseException:
+            sinks.abort()
+            raise
+    except BaseException as e:
+        status.send((type(e).__name__, getattr(e, "errno", None), getattr(e, "strerror", None), str(e)))
+        os._exit(1)  # no clean-up of what the run's process owns (its files, its buffers)
+    os._exit(0)
 
 
 class LogProcess:
@@ -82,12 +183,25 @@ class LogProcess:
         self.model, self.traj = model, traj
 
     def _start(self, rows: int) -> None:
-        """Start the writer: hand the prestarted one its job, or fork one (it inherits the model
-        and the trajectory's layout); wait until it is ready only with :data:`wait_for_writer`."""
-        self.columns = columns_of(self.traj, self.fields)
+        """Fork the writer (it inherits the model and the trajectory's layout); wait until it is
+        ready only with :data:`wait_for_writer`."""
+        model, traj = self.model, self.traj
+        ctx = multiprocessing.get_context("fork")
+        chunks, self.chunks = ctx.Pipe(duplex=False)
+        self.freed, freed = ctx.Pipe(duplex=False)
+        self.status, status = ctx.Pipe(duplex=False)
+        self.columns = columns_of(traj, self.fields)
+        self.ring = Ring(width(self.columns), rows)  # slots the size of the first chunk, as every full one is
         self.sent = self.in_flight = 0
-        if not self._hand_over(early_writer.take(), rows):
-            self._fork(rows)
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP)  # no Ctrl-C before the writer ignores it
+        try:
+            self.proc = ctx.Process(target=_write, args=(self.make_sinks, model, traj, self.columns, self.ring, chunks,
+                                                         self.chunks, freed, status), daemon=True)
+            self.proc.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        for end in (chunks, freed, status):
+            end.close()
         if not wait_for_writer:  # the run goes on while the writer starts; the ring holds its first seconds
             return
         waited = time.perf_counter()
@@ -99,42 +213,6 @@ class LogProcess:
             self._raise()
         global last_start_s
         last_start_s = time.perf_counter() - waited
-
-    def _hand_over(self, early: early_writer.Prestarted | None, rows: int) -> bool:
-        """Give the writer forked at the command's start (:mod:`mip_mj.logs.early_writer`) its
-        job, with a ring in a memfd it maps; False when there is none, or it has died."""
-        if early is None:
-            return False
-        fd = os.memfd_create("mip-mj-chunks")
-        try:
-            os.ftruncate(fd, SLOTS * rows * width(self.columns) * 8)
-            self.ring = Ring(width(self.columns), rows, fd=fd)
-            early.hand_over((self.make_sinks, self.model, self.traj, self.columns, width(self.columns), rows, SLOTS),
-                            fd)
-        except OSError:  # it ended before its job (killed): fork one as without it
-            early_writer.close(early)
-            return False
-        finally:
-            os.close(fd)
-        self.proc, self.chunks, self.freed, self.status = early.proc, early.chunks, early.freed, early.status
-        return True
-
-    def _fork(self, rows: int) -> None:
-        """Fork the writer now (it inherits the model and the trajectory's layout)."""
-        ctx = multiprocessing.get_context("fork")
-        chunks, self.chunks = ctx.Pipe(duplex=False)
-        self.freed, freed = ctx.Pipe(duplex=False)
-        self.status, status = ctx.Pipe(duplex=False)
-        self.ring = Ring(width(self.columns), rows)  # slots the size of the first chunk, as every full one is
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP)  # no Ctrl-C before the writer ignores it
-        try:
-            args = (self.make_sinks, self.model, self.traj, self.columns, self.ring, chunks, self.chunks, freed, status)
-            self.proc = ctx.Process(target=writer_process.write, args=args, daemon=True)
-            self.proc.start()
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
-        for end in (chunks, freed, status):
-            end.close()
 
     def __call__(self, chunk: Trajectory) -> None:
         """Hand the chunk to the writer (a writer that has failed fails the run here)."""

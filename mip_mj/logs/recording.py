@@ -6,7 +6,6 @@ is streamed (:func:`mip_mj.sim.loop.simulate` ``stream``): its memory stays boun
 from __future__ import annotations
 
 import contextlib
-import functools
 import json
 import signal
 import threading
@@ -26,7 +25,7 @@ from mip_mj.logs.files import release, unique_stem, write_atomic
 from mip_mj.robot.params import MipParams
 from mip_mj.scenario import Scenario
 from mip_mj.scenario.draws import episode_params
-from mip_mj.scenario.windows import Window, disturbance_windows
+from mip_mj.scenario.windows import disturbance_windows
 from mip_mj.sim.loop import ChunkSink, simulate
 from mip_mj.sim.setup import make_controller
 from mip_mj.sim.trajectory import Trajectory
@@ -174,19 +173,6 @@ class Logs:
             raise errors[0]
 
 
-def logs_of(mcap: mcap_log.McapSink | None, rrd_path: Path | None, pose_every: int, windows: list[Window],
-            estimate: bool) -> Logs:
-    """The episode's sinks: the MCAP one given, and the Rerun recording at ``rrd_path`` made here
-    (in a log writer: rerun is imported only there). A module function, so that it can be sent
-    to a writer started before the episode (:mod:`mip_mj.logs.early_writer`)."""
-    rrd = None
-    if rrd_path is not None:
-        from mip_mj.logs.rerun import RerunSink
-
-        rrd = RerunSink(rrd_path, pose_every, windows, estimate=estimate)
-    return Logs(mcap, rrd)
-
-
 def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
            controller: Controller | None) -> tuple[Trajectory, Outcome, dict]:
     """The episode into ``files`` (suffix → path). Ctrl-C ends the episode (status
@@ -205,7 +191,14 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
             if ".mcap" in files else None)
     windows = disturbance_windows(sc.disturbances, sc.sim.duration)
 
-    make_logs = functools.partial(logs_of, mcap, files.get(".rrd"), pose_every, windows, estimate)
+    def make_logs() -> Logs:
+        rrd = None
+        if ".rrd" in files:
+            from mip_mj.logs.rerun import RerunSink  # here: in a log writer, after its fork
+
+            rrd = RerunSink(files[".rrd"], pose_every, windows, estimate=estimate)
+        return Logs(mcap, rrd)
+
     logged = [f for suffix, f in files.items() if suffix in (".mcap", ".rrd")]
     logs = None
     if logged:  # written by a second process, off the loop's core, where it can run

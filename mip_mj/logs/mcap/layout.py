@@ -134,9 +134,3 @@ def lay_out(head: np.ndarray, row: np.ndarray, row_channel_at: np.ndarray, row_v
                    seq_bytes, pose_at.astype(np.int64), tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at,
                    tf_bytes, row_offsets, tf_offsets)
     return out[:end], row_offsets, tf_offsets
-
-
-def warm_up() -> None:
-    """Load numba's machinery (≈0.3 s once per process) by running the smallest of these functions,
-    where that costs nothing: a log writer waiting for its job (:mod:`mip_mj.logs.early_writer`)."""
-    _put(np.zeros(8, np.uint8), 0, np.uint64(1), 1)
