@@ -2,13 +2,13 @@
 floor measured in the same run: the floor is ``python -c "import mujoco, numpy, scipy.linalg,
 numba"`` (what any MuJoCo + numba program pays), against ``python -m mip_mj.run --help`` and
 the main command, ``python -m mip_mj.run disturbance`` (12 s simulated, MCAP + Rerun written),
-with its log writer started with the command and, beside it, forked with the first chunk
-(``MIP_MJ_EARLY_WRITER=0``, as before). The commands are timed in turn, ``repeat`` rounds, and
-the median of each taken, so that every figure met the same load."""
+and the same without its logs (``--no-mcap --no-rerun``: the difference is what waiting for the
+log writer costs, whose own start is importing rerun, ≈0.6 s, after its fork). The commands are
+timed in turn, ``repeat`` rounds, and the median of each taken, so that every figure met the
+same load."""
 
 from __future__ import annotations
 
-import os
 import shutil
 import statistics
 import subprocess
@@ -27,13 +27,13 @@ def _wall_s(cmd: list[str], env: dict[str, str] | None = None) -> float:
 
 def startup(repeat: int = 5) -> dict[str, float]:
     """Median whole-process wall times (s) of the floor, ``run --help`` and the main command
-    (early writer, and forked writer), and each command's ratio to the floor."""
+    (with and without its logs), and each command's ratio to the floor."""
     folder = tempfile.mkdtemp(prefix="mip-bench-startup-")
     run = [sys.executable, "-m", "mip_mj.run"]
     main = [*run, "disturbance", "--out", folder]
     cases = {"import_floor_s": (FLOOR, None), "run_help_s": ([*run, "--help"], None),
              "main_command_s": (main, None),
-             "main_command_forked_writer_s": (main, {**os.environ, "MIP_MJ_EARLY_WRITER": "0"})}
+             "main_command_without_logs_s": ([*main, "--no-mcap", "--no-rerun"], None)}
     times: dict[str, list[float]] = {k: [] for k in cases}
     try:
         _wall_s(main)  # the numba cache and the OS's file cache warm, once
@@ -51,5 +51,5 @@ def startup(repeat: int = 5) -> dict[str, float]:
 def startup_lines(s: dict[str, float]) -> list[str]:
     return [f"start-up (median of rounds in turn): import floor {s['import_floor_s']:.2f} s; run --help "
             f"{s['run_help_s']:.2f} s ({s['run_help_over_floor']:.2f}× the floor); python -m mip_mj.run disturbance "
-            f"{s['main_command_s']:.2f} s ({s['main_command_over_floor']:.2f}×), with the writer forked at the first "
-            f"chunk {s['main_command_forked_writer_s']:.2f} s ({s['main_command_forked_writer_over_floor']:.2f}×)"]
+            f"{s['main_command_s']:.2f} s ({s['main_command_over_floor']:.2f}×), without its logs "
+            f"{s['main_command_without_logs_s']:.2f} s ({s['main_command_without_logs_over_floor']:.2f}×)"]
