@@ -44,6 +44,7 @@ LEARNED = (
     ("H₂-SMC, default δ", ["controller.name=h2smc", "controller.params={epsilon: 0.75, k: 0.05}"]),
     ("H₂-SMC, paper δ = 0.001",
      ["controller.name=h2smc", "controller.params={epsilon: 0.75, k: 0.05, boundary_layer: 0.001}"]),
+    ("`lqr_integral` (integral action)", ["controller.name=lqr_integral", "controller.params={}"]),
 )
 TABLES = {"realism": (CONTROLLERS, ROBOTS), "learned": (LEARNED, (("100 Hz", "learned"),))}
 
