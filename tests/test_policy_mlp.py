@@ -91,11 +91,14 @@ def test_an_exported_ppo_policy_acts_as_stable_baselines3_predicts(tmp_path, ski
 
 
 @pytest.mark.skipif(not SHIPPED_POLICY.is_file(), reason="no shipped policy in this checkout")
-def test_the_shipped_policy_loads_acts_and_balances_a_nominal_robot():
-    record = json.loads(SHIPPED_POLICY.with_suffix(".json").read_text())
+@pytest.mark.parametrize("path", [SHIPPED_POLICY, SHIPPED_POLICY.with_name("ppo_policy_nominal.npz")],
+                         ids=["randomized", "nominal"])
+def test_the_shipped_policies_load_act_and_balance_a_nominal_robot(path):
+    record = json.loads(path.with_suffix(".json").read_text())
     assert {"command", "seed", "timesteps", "train_wall_s", "sweep"} <= set(record)
-    assert SHIPPED_POLICY.stat().st_size < 100_000
-    sc = scenario_mod.load("nominal", ["controller.name=policy", "sim.control_period=0.01", "sim.duration=4.0"])
+    assert path.stat().st_size < 100_000
+    sc = scenario_mod.load("nominal", ["controller.name=policy", f"controller.params={{path: {path}}}",
+                                       "sim.control_period=0.01", "sim.duration=4.0"])
     ctrl = make_controller(sc)
     assert ctrl.mlp.control_period == 0.01 and np.all(np.isfinite(ctrl(0.0, np.full(6, 0.01), np.zeros(6))))
     traj = simulate(sc)
