@@ -280,3 +280,13 @@ def test_the_bench_replay_of_an_episodes_physics_ends_where_the_episode_did(name
     _, again = replay(sc, params, sc.seed, ep.traj)
     assert again.data.time == ep.data.time and np.array_equal(again.data.qpos, ep.data.qpos)
     assert np.array_equal(again.data.qvel, ep.data.qvel)
+
+
+def test_a_mujoco_reset_in_the_first_period_is_a_divergence_on_both_loops(monkeypatch):
+    """MuJoCo resets a diverging simulation itself; in the first period its clock then ends where
+    it would have been, so only its warning counters show it: both loops end there, alike."""
+    sc = validate({"sim": {"duration": 2.0}, "initial": {"phi": 0.087}, "actuator": {"torque_limit": 1e9},
+                   "controller": {"name": "pid", "params": {"k_pphi": 1e9}}})
+    a, b, _ = both(sc, monkeypatch)
+    assert a.status == "diverged" and "MuJoCo reset its state" in a.reason and a.n == 1
+    assert_identical(a, b)

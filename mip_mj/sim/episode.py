@@ -28,6 +28,10 @@ from mip_mj.sim.samples import Keep, Samples
 from mip_mj.sim.setup import DataCache, compile_robot, reference_table
 from mip_mj.sim.trajectory import Status, Trajectory
 
+#: MuJoCo's warnings that come with its reset of a diverging simulation.
+DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                       mujoco.mjtWarning.mjWARN_BADQPOS)
+
 
 class Episode:
     """One episode on the MuJoCo robot, advanced one control period at a time.
@@ -139,6 +143,17 @@ class Episode:
     def end(self, status: Status, reason: str) -> None:
         self.traj.status, self.traj.reason, self.ended = status, reason, True
 
+    def reset_by_mujoco(self) -> bool:
+        """Whether MuJoCo has reset a diverging simulation (its bad qacc / qvel / qpos warnings,
+        which ``mj_resetData`` clears) in an episode not otherwise ended: then it ends here as
+        diverged. The loops' clock check (:func:`mip_mj.sim.step.reset_by_mujoco`) sees every
+        reset but one early in the first period, where the clock ends where it would have been."""
+        if self.traj.status != Status.OK or not any(self.data.warning[w].number for w in DIVERGENCE_WARNINGS):
+            return False
+        self.end(Status.DIVERGED, "MuJoCo instability (bad qacc/qpos/qvel): MuJoCo reset its state "
+                                  f"by t = {float(self.traj.t[max(self.traj.n - 1, 0)]):.3f} s")
+        return True
+
     def observe(self) -> np.ndarray | None:
         """Record sample k (true state, MuJoCo pose) and return the measured state, or None
         when the episode has ended (a fall ends it here)."""
@@ -211,6 +226,8 @@ class Episode:
             mj_step(model, data, ratio)
         if step.reset_by_mujoco(data.time, t, 0.5 * self.sim.control_period):
             self.end(Status.DIVERGED, f"MuJoCo instability (bad qacc/qpos/qvel) after t = {t:.3f} s")
+            return False
+        if k == 0 and self.reset_by_mujoco():  # a reset the clock check cannot see
             return False
         self.k = k + 1
         return True
