@@ -33,6 +33,7 @@ CONTROLLERS = (
     ("h2smc_discrete", ["controller.name=h2smc_discrete"]),
     ("lqr_delay", ["controller.name=lqr_delay", "controller.params={}"]),
     ("robust (one Lyapunov function)", ["controller.name=robust", "controller.params={}"]),
+    ("lqr_integral (integral action)", ["controller.name=lqr_integral", "controller.params={}"]),
 )
 ROBOTS = (("ideal, 1 kHz", "robustness"), ("as built, 200 Hz", "realistic"))
 #: The learned table's rows (learned.yaml, 100 Hz); H₂-SMC with the gains robustness.yaml gives it.
