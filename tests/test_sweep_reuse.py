@@ -83,3 +83,29 @@ def test_a_batch_of_episodes_set_up_together_holds_one_mjdata_each_and_gives_eac
         row.pop("wall_s")
     assert batch == alone
     assert all(any(d is k for k in task._DATA.kept) for d in held)  # given back for the next batch
+
+
+def test_a_worker_forked_after_preload_inherits_the_compiled_loop_loaded():
+    """falsify forks a pool per generation: after task.preload the parent holds the compiled loop
+    loaded, so a forked worker runs its episode without loading it again (no new signature)."""
+    import subprocess
+    import sys
+
+    code = ("import multiprocessing as mp, sys\n"
+            "from mip_mj.scenario import load\n"
+            "from mip_mj.sim import compiled_loop\n"
+            "from mip_mj.sweep.task import preload, run_episode\n"
+            "sc = load('robustness')\n"
+            "assert not compiled_loop.run_chunk.signatures\n"
+            "preload(sc)\n"
+            "loaded = len(compiled_loop.run_chunk.signatures)\n"
+            "def child(q):\n"
+            "    run_episode(sc, 1, 7, None)\n"
+            "    q.put(len(compiled_loop.run_chunk.signatures))\n"
+            "q = mp.get_context('fork').Queue(); p = mp.get_context('fork').Process(target=child, args=(q,))\n"
+            "p.start(); n = q.get(); p.join()\n"
+            "print(loaded, n)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    loaded, in_child = map(int, done.stdout.split())
+    assert loaded >= 1 and in_child == loaded

@@ -28,6 +28,7 @@ from mip_mj.falsify.search import Search, search, space_of
 from mip_mj.robot.params import TABLE1
 from mip_mj.sweep.executors import run_local, run_ray
 from mip_mj.sweep.progress import Progress
+from mip_mj.sweep.task import preload
 
 
 def parse_args(argv: list[str] | None, prog: str) -> argparse.Namespace:
@@ -106,6 +107,8 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") 
             return run_ray(sc, tasks, args.ray_address, timeout)
         return run_local(sc, tasks, args.workers, timeout)
 
+    if args.executor == "local":
+        preload(sc)  # each generation's pool forks from here: the compiled loop loaded once, not per worker
     progress = Progress(args.budget, 0)
     started = time.perf_counter()
     try:

@@ -146,6 +146,14 @@ def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[s
     return next(run_episodes(sc, [(index, seed, factors)]))
 
 
+def preload(sc: Scenario) -> None:
+    """Run one episode of ``sc`` here and drop its row, so that worker processes forked from this
+    one afterwards inherit the compiled loop loaded (numba's machinery and the cached kernels,
+    0.4–0.5 s of each fresh process): for a command that starts a pool per generation
+    (``falsify``), which otherwise pays that in every worker of every generation."""
+    run_episode(sc, 0, sc.seed, None)
+
+
 #: Statuses of rows whose episode did not finish in its worker (no metrics; not re-run for worst/).
 UNFINISHED = (Status.ERROR, Status.TIMEOUT, Status.CRASHED)
 
