@@ -8,6 +8,7 @@ import itertools
 
 import numpy as np
 import pytest
+from linear_loop import run_delayed  # tests/ is on sys.path
 
 from mip_mj import controllers
 from mip_mj.analysis.stability import closed_loop, spectral_radius
@@ -19,31 +20,16 @@ A, B = state_space(NOMINAL)
 DT, DELAY = 0.005, 1
 
 
-def run(ctrl, dt, delay, seconds, x0, d=(0.0, 0.0)):
-    """The nominal linear loop, a constant wheel torque ``d`` (N·m) added to the applied command."""
-    Phi, Gam = discretize(A, B, dt)
-    d = np.asarray(d, float)
-    ctrl.reset()
-    x, pending, xs, us = np.asarray(x0, float), [np.zeros(2)] * delay, [], []
-    for k in range(round(seconds / dt)):
-        u = np.asarray(ctrl(k * dt, x, np.zeros(6)), float).copy()
-        xs.append(x)
-        us.append(u)
-        pending.append(u)
-        x = Phi @ x + Gam @ (pending.pop(0) + d)
-    return np.array(xs), np.array(us)
-
-
 def test_a_constant_wheel_torque_leaves_no_position_error_with_the_integrators():
     d = np.array([0.05, 0.03])  # N·m on each wheel: forward and turning
     static = controllers.make("lqr_delay", A, B, DT, context=DesignContext(DELAY))
     integral = controllers.make("lqr_integral", A, B, DT, context=DesignContext(DELAY))
-    xs, _ = run(static, DT, DELAY, 200.0, np.zeros(6), d)
+    xs, _ = run_delayed(static, DT, DELAY, 200.0, np.zeros(6), d)
     K = static.K
     # the static loop's equilibrium: −K_a ξ = −d with the body upright, rates zero
     assert abs(xs[-1, 0]) > 0.1 and np.allclose(xs[-1, [1, 3, 5]], 0, atol=1e-6)
     np.testing.assert_allclose(-K[:, [0, 2]] @ xs[-1, [0, 2]] - static.small_signal().K_z @ (-d), -d, atol=1e-4)
-    xs, us = run(integral, DT, DELAY, 200.0, np.zeros(6), d)
+    xs, us = run_delayed(integral, DT, DELAY, 200.0, np.zeros(6), d)
     np.testing.assert_allclose(xs[-1], 0, atol=1e-4)
     np.testing.assert_allclose(us[-1], -d, atol=1e-5)
 
@@ -53,7 +39,7 @@ def test_a_constant_wheel_torque_leaves_no_position_error_with_the_integrators()
 def test_call_is_the_small_signal_law(dt, delay, params):
     ctrl = controllers.make("lqr_integral", A, B, dt, context=DesignContext(delay), **params)
     x0 = np.array([0.1, 0, 0.2, 0, 0.05, 0])
-    xs, _ = run(ctrl, dt, delay, 300 * dt, x0)
+    xs, _ = run_delayed(ctrl, dt, delay, 300 * dt, x0)
     M = closed_loop(*discretize(A, B, dt), ctrl.small_signal(), delay)
     assert spectral_radius(M) < 1.0
     w = np.concatenate([x0, np.zeros(M.shape[0] - 6)])

@@ -7,6 +7,7 @@ import itertools
 import numpy as np
 import pytest
 import scipy.linalg
+from linear_loop import run_delayed  # tests/ is on sys.path
 
 from mip_mj import controllers
 from mip_mj.analysis.stability import closed_loop, spectral_radius
@@ -90,21 +91,6 @@ def test_the_lmi_on_the_nominal_alone_is_the_lqr(dt, delay):
     K, _ = robust_gain((lqr.A_a, lqr.B_a, W), [(lqr.A_a, lqr.B_a)], np.block([[Qa, Na], [Na.T, Ra]]),
                        delay, 1.0)
     np.testing.assert_allclose(K, lqr.K_a, rtol=5e-3, atol=5e-3 * np.abs(lqr.K_a).max())
-
-
-def run_delayed(ctrl, dt, delay, duration, x0):
-    """The nominal linear loop with ``delay`` periods of computation delay: the torque applied in
-    period k is the command of k − delay (zero before). States (N, 6) and commands (N, 2)."""
-    Phi, Gam = discretize(A, B, dt)
-    ctrl.reset()
-    x, pending, xs, us = np.asarray(x0, float), [np.zeros(2)] * delay, [], []
-    for k in range(round(duration / dt)):
-        u = np.asarray(ctrl(k * dt, x, np.zeros(6)), float).copy()
-        xs.append(x)
-        us.append(u)
-        pending.append(u)
-        x = Phi @ x + Gam @ pending.pop(0)
-    return np.array(xs), np.array(us)
 
 
 @pytest.mark.parametrize("name", NAMES)
