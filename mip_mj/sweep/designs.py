@@ -11,7 +11,6 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from scipy.stats import qmc
 
 from mip_mj.robot.params import MipParams
 from mip_mj.scenario import Randomize, Scenario, Sweep, with_values
@@ -40,6 +39,8 @@ def design(sweep: Sweep, master: int, n: int) -> list[Factors]:
             corners = [corners[i] for i in sorted(pick)]
         rows = [corners[i % len(corners)] for i in range(n)]  # n > 2^k repeats them, with new seeds
     else:  # Latin hypercube on [-1, 1]^k
+        from scipy.stats import qmc  # here: scipy.stats costs 0.4–0.7 s to import, and only this method needs it
+
         rows = (2 * qmc.LatinHypercube(d=k, seed=master).random(n) - 1).tolist()
     return [{name: 1.0 + f * v for name, v in zip(sweep.names, row, strict=True)} for row in rows]
 
