@@ -20,6 +20,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+import numpy as np
+
 from mip_mj.analysis.stability import law_of
 from mip_mj.bench import replay
 from mip_mj.bench.timing import BareStep, best_of
@@ -170,9 +172,32 @@ def sweep_costs(n: int, bare: BareStep) -> dict[str, Any]:
             "ratio_to_physics": statistics.median(to_physics)}
 
 
+def rollout_us(steps: int = 12_000) -> float:
+    """µs per step of ``mujoco.rollout`` (MuJoCo's own C loop, one thread) over ``steps`` steps of
+    the Table 1 model from its upright keyframe, zero controls: the physics floor of a sweep."""
+    import mujoco
+    from mujoco import rollout
+
+    from mip_mj.robot.plant import compile_model
+
+    m = compile_model()
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.zeros(mujoco.mj_stateSize(m, kind))
+    mujoco.mj_getState(m, d, state, kind)
+    controls = np.zeros((1, steps, m.nu))
+    t = time.perf_counter()
+    rollout.rollout(m, d, state[None], controls)
+    return (time.perf_counter() - t) / steps * 1e6
+
+
 def sweep_1000(workers: int = 2, n: int = 1000) -> dict[str, float]:
     """Whole-process wall time of ``python -m mip_mj.sweep robustness -n 1000 --workers 2``
-    (CSV, summary, figures and worst-episode logs included), s."""
+    (CSV, summary, figures and worst-episode logs included), s, and its ratio to the all-core
+    physics limit: n × 12,000 steps × the rollout's µs/step / workers (the median of rollouts
+    timed before and after it)."""
+    before = [rollout_us() for _ in range(3)]
     with tempfile.TemporaryDirectory(prefix="mip-bench-sweep-") as folder:
         cmd = [sys.executable, "-m", "mip_mj.sweep", ROBUSTNESS, "-n", str(n), "--workers", str(workers),
                "--out", f"{folder}/out"]
@@ -181,7 +206,10 @@ def sweep_1000(workers: int = 2, n: int = 1000) -> dict[str, float]:
         wall = time.perf_counter() - t
     if proc.returncode not in (0, 1):  # 1: the thresholds failed, the sweep still ran
         raise RuntimeError(f"sweep exited {proc.returncode}: {proc.stderr[-500:]}")
-    return {"episodes": n, "workers": workers, "wall_s": wall, "episodes_per_s": n / wall}
+    us = statistics.median(before + [rollout_us() for _ in range(3)])
+    limit = n * 12_000 * us * 1e-6 / workers
+    return {"episodes": n, "workers": workers, "wall_s": wall, "episodes_per_s": n / wall,
+            "rollout_us": us, "physics_limit_s": limit, "over_limit": wall / limit}
 
 
 def sweep_lines(s: dict[str, Any]) -> list[str]:
@@ -203,5 +231,7 @@ def sweep_lines(s: dict[str, Any]) -> list[str]:
     if "sweep_1000" in s:
         k = s["sweep_1000"]
         lines.append(f"  python -m mip_mj.sweep robustness -n {k['episodes']} --workers {k['workers']}: "
-                     f"{k['wall_s']:.1f} s ({k['episodes_per_s']:.1f} episodes/s, the whole command)")
+                     f"{k['wall_s']:.1f} s ({k['episodes_per_s']:.1f} episodes/s, the whole command), "
+                     f"{k['over_limit']:.2f}× the all-core physics limit {k['physics_limit_s']:.1f} s "
+                     f"(mujoco.rollout {k['rollout_us']:.2f} µs/step)")
     return lines
