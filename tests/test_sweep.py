@@ -224,3 +224,80 @@ def test_a_plugin_controller_is_designed_for_every_episode():
         sc = load(SCENARIO, ["controller.name=test_counting", "controller.params={}"])
         ep, _ = sweep.episode_scenario(sc, Sweep(), 1, None)
         assert task.designed(ep) is not task.designed(ep)
+
+
+#: ``python -m mip_mj.sweep`` that says whether its worst episodes were logged by a second process.
+SAYS_HOW_WORST_WAS_LOGGED = """
+import sys
+from mip_mj.sweep import command, worst_logs
+made = worst_logs.Background.__init__
+
+def said(self, *args):
+    print("worst logged beside the figures", file=sys.stderr)
+    made(self, *args)
+
+worst_logs.Background.__init__ = said
+sys.exit(command.main(sys.argv[1:]))
+"""
+
+
+def test_the_worst_episodes_logged_beside_the_figures_are_the_same_logs(tmp_path):
+    """worst/ written by a second process while the figures are drawn holds the scenarios and
+    the logged messages of worst/ written after them, in the sweep's own process."""
+    import os
+    import subprocess
+    import sys
+
+    from mip_mj.logs import mcap as mcap_log
+
+    for name, extra in (("beside", {}), ("after", {"MIP_MJ_LOGS_IN_PROCESS": "1"})):
+        done = subprocess.run([sys.executable, "-c", SAYS_HOW_WORST_WAS_LOGGED, "robustness", "-n", "6",
+                               "--workers", "2", "--set", "sim.duration=5", "--out", str(tmp_path / name)],
+                              capture_output=True, text=True, env={**os.environ, **extra}, timeout=600)
+        assert done.returncode in (0, 1), done.stderr[-2000:]
+        assert ("worst logged beside the figures" in done.stderr) == (name == "beside"), done.stderr[-2000:]
+    beside, after = (tmp_path / "beside" / "worst", tmp_path / "after" / "worst")
+    scenarios = sorted(p.name for p in beside.glob("*.yaml"))
+    assert len(scenarios) == 3 and scenarios == sorted(p.name for p in after.glob("*.yaml"))
+    for s in scenarios:
+        assert (beside / s).read_text().splitlines()[1:] == (after / s).read_text().splitlines()[1:]
+        stem = s.removesuffix(".yaml")
+        a, b = (mcap_log.read(next(folder.glob(f"{stem}_*.mcap"))) for folder in (beside, after))
+        assert a.complete and b.complete and set(a.topics) == set(b.topics)
+        for topic in a.topics:
+            for k in a.topics[topic]:
+                assert np.array_equal(a.topics[topic][k], b.topics[topic][k], equal_nan=True), (topic, k)
+        assert next(beside.glob(f"{stem}_*.rrd")).stat().st_size > 1000
+    summary = json.loads((tmp_path / "beside" / "summary.json").read_text())
+    assert len(summary["worst_logs"]) == 9 and len(summary["figures"]) == 2
+
+
+BREAKS_WORST = """
+import sys
+from mip_mj.sweep import command, worst_logs
+real = worst_logs.log_worst
+
+def broken(sc, rows, sweep, master, n, folder):  # worst/ cannot be made: a file stands there
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    folder.write_text("not a folder")
+    return real(sc, rows, sweep, master, n, folder)
+
+worst_logs.log_worst = broken
+sys.exit(command.main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("extra", [{}, {"MIP_MJ_LOGS_IN_PROCESS": "1"}], ids=["beside", "after"])
+def test_a_failing_worst_log_fails_the_sweep_alike_either_way(tmp_path, extra):
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "o"
+    done = subprocess.run([sys.executable, "-c", BREAKS_WORST, "robustness", "-n", "4", "--workers", "2",
+                           "--set", "sim.duration=5", "--out", str(out)], capture_output=True, text=True,
+                          env={**os.environ, **extra}, timeout=600)
+    assert done.returncode == 3 and "Traceback" not in done.stderr
+    assert done.stderr.strip().splitlines()[-1] == (f"error: FileExistsError: [Errno 17] File exists: "
+                                                    f"'{out / 'worst'}' (--debug shows the traceback)")
+    assert (out / "results.csv").exists()

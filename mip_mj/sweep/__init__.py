@@ -9,6 +9,7 @@ One module a job:
 ``statistics``  percentiles, settling time, the verdict, the worst episodes (smallest margin)
 ``standalone``  one episode written out as a scenario that reproduces it
 ``figures``     the PNG figures
+``worst_logs``  the worst episodes re-run with their logs, beside the figures
 ``command``     the command: arguments, progress, orchestration, summary text, worst-episode logs
 """
 
@@ -17,7 +18,7 @@ from mip_mj import lazy_exports
 # Each name is imported from its module when first used: importing one part of the package
 # (its designs, its statistics) loads nothing else.
 __getattr__, __dir__ = lazy_exports(__name__, {
-    "command": ("Plan", "log_worst", "main", "parse_args", "summary_text",),
+    "command": ("Plan", "main", "parse_args", "summary_text",),
     "designs": ("Factors", "design", "episode_scenario", "episode_seeds",),
     "executors": ("run_local", "run_ray",),
     "figures": ("write_figures",),
@@ -26,4 +27,5 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "standalone": ("scenario_yaml", "standalone_scenario", "write_scenario",),
     "statistics": ("margin", "percentile", "settle", "summarize", "worst",),
     "task": ("Task", "run_episode",),
+    "worst_logs": ("log_worst",),
 })

@@ -33,18 +33,17 @@ from mip_mj import scenario as scenario_mod
 from mip_mj.cli import options, preflight
 from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.errors import UsageError
-from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import Scenario, Sweep
-from mip_mj.sim.trajectory import Status
-from mip_mj.sweep.designs import design, episode_scenario, episode_seeds
+from mip_mj.sweep import worst_logs
+from mip_mj.sweep.designs import design, episode_seeds
 from mip_mj.sweep.executors import run_local, run_ray
 from mip_mj.sweep.figures import write_figures
 from mip_mj.sweep.progress import Progress
 from mip_mj.sweep.results import journaled, prepare_out, write_csv, write_summary
-from mip_mj.sweep.standalone import scenario_yaml, standalone_scenario, write_scenario
-from mip_mj.sweep.statistics import SweepSummary, summarize, worst
-from mip_mj.sweep.task import UNFINISHED, Task
+from mip_mj.sweep.standalone import scenario_yaml, standalone_scenario
+from mip_mj.sweep.statistics import SweepSummary, summarize
+from mip_mj.sweep.task import Task
 
 #: The most episodes one sweep may plan (its design, journal and results.csv stay in the MB range).
 MAX_EPISODES = 1_000_000
@@ -147,8 +146,14 @@ def write_results(p: Plan, args: argparse.Namespace, rows: list[dict[str, Any]],
         interrupted=interrupted)
     try:
         if not interrupted and rows:
-            summary.figures = [str(f) for f in write_figures(rows, p.sweep, p.out)]
-            summary.worst_logs = log_worst(p.sc, rows, p.sweep, p.master, p.n, p.out / "worst")
+            worst_args = (p.sc, rows, p.sweep, p.master, p.n, p.out / "worst")
+            background = worst_logs.start(*worst_args)  # worst/ by a second process while the figures are drawn
+            try:
+                summary.figures = [str(f) for f in write_figures(rows, p.sweep, p.out)]
+                summary.worst_logs = background.result() if background else worst_logs.log_worst(*worst_args)
+            finally:
+                if background is not None:
+                    background.close()  # after a Ctrl-C: once it has finished the files it was writing
     except KeyboardInterrupt:  # Ctrl-C during the figures or worst/: the summary is still written
         summary.interrupted = True
     write_summary(p.out / "summary.json", summary.to_json())
@@ -183,34 +188,6 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.sweep") ->
         print(f"interrupted: {len(rows)}/{p.n} episodes kept in {p.out}; continue with --resume", file=sys.stderr)
         return Exit.INTERRUPTED
     return Exit.OK if summary.passed else Exit.CRITERIA_FAILED
-
-
-def log_worst(sc: Scenario, rows: list[dict[str, Any]], sweep: Sweep, master: int, n: int,
-              folder: Path) -> list[str]:
-    """Re-run the worst episodes with MCAP and Rerun logging (deterministic: same rows), and
-    write each as a standalone scenario beside its logs."""
-    files: list[str] = []
-    factors = design(sweep, master, n)
-    for r in worst(rows, sweep.keep_worst):
-        if r["status"] in UNFINISHED:  # no log to rebuild: it raised, hung or crashed
-            continue
-        i = r["index"]
-        ep, params = episode_scenario(sc, sweep, r["seed"], factors[i])
-        ep = ep.model_copy(update={"name": f"{sc.name}_episode{i}"})
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{ep.name}.yaml"
-        if not path.exists():
-            doc = standalone_scenario(sc, sweep, r["seed"], factors[i], ep.name)
-            files.append(str(write_scenario(path, doc, f"episode {i} of the sweep in {folder.parent}")))
-        logged = sorted(str(f) for f in folder.glob(f"{ep.name}_*_seed{ep.seed}.*") if f.suffix in (".mcap", ".rrd"))
-        if len(logged) >= 2:  # a resumed sweep logged it already
-            files += logged[:2]
-            continue
-        traj, _, record = run_logged(ep, Outputs(folder), params=params)
-        files += [f for f in record["files"] if f.endswith((".mcap", ".rrd"))]
-        if traj.status == Status.INTERRUPTED:
-            raise KeyboardInterrupt
-    return files
 
 
 def summary_text(s: SweepSummary, out: Path) -> str:
