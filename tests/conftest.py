@@ -52,3 +52,18 @@ def _ctrl_c_not_ignored():
     Ctrl-C. Setting Python's own handler (reset to the default in a child at exec) undoes both."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
     yield
+
+
+def run_offscreen(script, backend, timeout):
+    """Run ``script`` (Python source) in a subprocess with MuJoCo's ``backend`` (egl, osmesa) for
+    offscreen rendering; skip the test where the script says (exit 77) that MuJoCo cannot
+    render there, else assert it succeeded."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
+    p = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=timeout)
+    if p.returncode == 77:
+        pytest.skip(f"MUJOCO_GL={backend}: MuJoCo cannot render offscreen on this machine (detected)")
+    assert p.returncode == 0, p.stderr[-2000:]

@@ -1,13 +1,13 @@
 """mip_mj.gym: MipMj-v0 against Gymnasium's checker and against mip_mj.run itself."""
 
-import os
-import subprocess
+
 import sys
 import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import run_offscreen
 from gymnasium.utils.env_checker import check_env
 
 import mip_mj.gym
@@ -184,11 +184,7 @@ env.close()
 
 @pytest.mark.parametrize("backend", ["egl", "osmesa"])
 def test_render_gives_frames_where_an_offscreen_backend_exists(backend):
-    env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
-    p = subprocess.run([sys.executable, "-c", RENDER], env=env, capture_output=True, text=True, timeout=120)
-    if p.returncode == 77:
-        pytest.skip(f"MUJOCO_GL={backend}: no offscreen context on this machine")
-    assert p.returncode == 0, p.stderr[-2000:]
+    run_offscreen(RENDER, backend, timeout=120)
 
 
 def test_policy_controller_is_registered_and_refuses_bad_input(tmp_path, capsys):

@@ -1,14 +1,13 @@
 """MipMj-v1: Gymnasium's conventions (spaces, scaling, time limit, check_env), the domain
 randomization, and controllers driven through it."""
 
-import os
-import subprocess
-import sys
+
 import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import run_offscreen
 from gymnasium.utils.env_checker import check_env
 
 import mip_mj.gym  # noqa: F401
@@ -59,11 +58,7 @@ with warnings.catch_warnings():
 
 @pytest.mark.parametrize("backend", ["egl", "osmesa"])
 def test_check_env_renders_where_an_offscreen_backend_exists(backend):
-    env = {**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend}
-    p = subprocess.run([sys.executable, "-c", CHECK], env=env, capture_output=True, text=True, timeout=300)
-    if p.returncode == 77:
-        pytest.skip(f"MUJOCO_GL={backend}: MuJoCo cannot render offscreen on this machine (detected)")
-    assert p.returncode == 0, p.stderr[-2000:]
+    run_offscreen(CHECK, backend, timeout=300)
 
 
 def test_the_action_is_scaled_to_the_torque_limit_and_saturates_there():
