@@ -34,7 +34,7 @@ from mip_mj import controllers
 from mip_mj.bench.replay import replay as replay_physics
 from mip_mj.bench.startup import startup, startup_lines
 from mip_mj.bench.sweep import sweep_1000, sweep_costs, sweep_lines
-from mip_mj.bench.timing import BareStep, best_of, command_wall_s, cpu_name, first_run_s, paired
+from mip_mj.bench.timing import BareStep, best_of, cpu_name, first_run_s, paired
 from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.logs import log_process
 from mip_mj.logs.recording import Outputs, run_logged
@@ -148,8 +148,7 @@ def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str,
     res["sweep"] = sweep_costs(2 if quick else 16, bare)
     if sweep_1000_episodes:
         res["sweep"]["sweep_1000"] = sweep_1000()
-    res["command_wall_s"] = command_wall_s([DISTURBANCE], repeat=2 if quick else 3)
-    res["startup"] = startup(repeat=3 if quick else 7)
+    res["startup"] = startup(repeat=3 if quick else 7)  # the main command warm among them
     from mip_mj.gym.throughput import throughput  # robot-steps/s: the batched env, Sync/Async, bare physics
 
     res["gym_vector_steps_per_s"] = throughput(16, 100 if quick else 300,
@@ -205,8 +204,8 @@ def table(r: dict[str, Any]) -> str:
     lines.append(f"against a plain mj_step loop with the bindings' timers on ({plain:.2f} µs/step at the run's "
                  f"median load): the logged run {times(r['run_with_logs'])}, the run without logs "
                  f"{times(r['run_without_logs'])}, the sweep episode {times(r['sweep'])}")
-    lines += [f"python -m mip_mj.run disturbance, whole process: {r['command_wall_s']:.2f} s (warm numba cache), "
-              f"{r['command_first_run_s']:.2f} s (empty cache: the first run after install)",
+    lines += [f"python -m mip_mj.run disturbance with an empty numba cache (the first run after install), whole "
+              f"process: {r['command_first_run_s']:.2f} s (warm: the start-up line below)",
               f"linear model, H2-SMC, 10 s at 1 kHz: {r['linear_10s_episode_s']:.3f} s"]
     lines += startup_lines(r["startup"])
     g = r["gym_vector_steps_per_s"]

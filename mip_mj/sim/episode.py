@@ -143,7 +143,7 @@ class Episode:
     def end(self, status: Status, reason: str) -> None:
         self.traj.status, self.traj.reason, self.ended = status, reason, True
 
-    def reset_by_mujoco(self) -> bool:
+    def ended_by_mujoco_reset(self) -> bool:
         """Whether MuJoCo has reset a diverging simulation (its bad qacc / qvel / qpos warnings,
         which ``mj_resetData`` clears) in an episode not otherwise ended: then it ends here as
         diverged. The loops' clock check (:func:`mip_mj.sim.step.reset_by_mujoco`) sees every
@@ -227,7 +227,7 @@ class Episode:
         if step.reset_by_mujoco(data.time, t, 0.5 * self.sim.control_period):
             self.end(Status.DIVERGED, f"MuJoCo instability (bad qacc/qpos/qvel) after t = {t:.3f} s")
             return False
-        if k == 0 and self.reset_by_mujoco():  # a reset the clock check cannot see
+        if k == 0 and self.ended_by_mujoco_reset():  # a reset the clock check cannot see
             return False
         self.k = k + 1
         return True

@@ -132,7 +132,7 @@ def _run(ep: Episode, scenario: Scenario, sink: ChunkSink | None, every: int,
             # the first period alone: a MuJoCo reset in it is seen by its counters only, there as
             # in the Python stepper (Episode.act), with the same samples
             running = advance(1 if ep.k == 0 else written + every)
-            if ep.reset_by_mujoco() or not running:
+            if ep.ended_by_mujoco_reset() or not running:
                 break
         if traj.n > written:
             hand_on(traj.n)
