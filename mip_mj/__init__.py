@@ -29,7 +29,8 @@ def _interrupted_while_starting(kind, value, tb) -> None:
 
 # A command: ``python -m mip_mj.X`` imports this package while ``sys.argv[0]`` is still "-m",
 # the ``mip-mj`` script runs as itself. A program that imports the package keeps its own hook.
-if sys.argv and (sys.argv[0] == "-m" or os.path.basename(sys.argv[0]) == "mip-mj"):
+AS_COMMAND = bool(sys.argv) and (sys.argv[0] == "-m" or os.path.basename(sys.argv[0]) == "mip-mj")
+if AS_COMMAND:
     sys.excepthook = _interrupted_while_starting
     # No command renders with MuJoCo (Rerun and Foxglove draw the robot from its poses), and
     # MuJoCo's default GL backend costs a third of its import (glfw: 0.2 s of 0.5 s here).

@@ -122,3 +122,25 @@ def test_a_scenario_error_inside_analyze_is_named_once():
     assert done.returncode == 2
     assert done.stderr.strip().endswith("controller.name: 'h2' has no boundary_layer")
     assert done.stderr.count("disturbance.yaml") == 1, done.stderr
+
+
+def test_an_import_a_ctrl_c_broke_is_an_interrupt_not_a_failed_run(capsys):
+    """A Ctrl-C inside a C extension's import surfaces as ImportError("initialization failed")
+    raised from the KeyboardInterrupt (seen importing mujoco): exit 130, "interrupted"."""
+    from mip_mj.cli.exit_codes import Exit, command
+
+    @command
+    def main(argv):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as e:
+            raise ImportError("initialization failed") from e
+
+    assert main([]) == Exit.INTERRUPTED
+    assert capsys.readouterr().err.strip() == "interrupted"
+
+    @command
+    def other(argv):
+        raise ImportError("no module named nothing")
+
+    assert other([]) == Exit.RUN_FAILED

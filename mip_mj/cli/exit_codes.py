@@ -18,6 +18,7 @@ from collections.abc import Callable
 from enum import IntEnum
 from typing import Any, TextIO
 
+import mip_mj
 from mip_mj.errors import BadInputError, Interrupted, RunFailedError, WriterStalledError, one_line
 from mip_mj.robot import mujoco_log
 
@@ -37,8 +38,8 @@ def _on_sigterm(signum: int, frame: object) -> None:
 def _message(e: BaseException) -> tuple[Exit, str]:
     if isinstance(e, BadInputError):
         return Exit.BAD_INPUT, f"error: {e}"
-    if isinstance(e, KeyboardInterrupt):
-        return Exit.INTERRUPTED, "interrupted"
+    if isinstance(e, KeyboardInterrupt) or (isinstance(e, ImportError) and _caused_by(e, KeyboardInterrupt)):
+        return Exit.INTERRUPTED, "interrupted"  # (a C extension whose import a Ctrl-C broke: ImportError)
     if isinstance(e, RunFailedError):
         return Exit.RUN_FAILED, f"error: {e}"
     if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT):
@@ -48,12 +49,20 @@ def _message(e: BaseException) -> tuple[Exit, str]:
     return Exit.RUN_FAILED, f"error: {type(e).__name__}: {one_line(e)} (--debug shows the traceback)"
 
 
-def _stalled(e: BaseException | None) -> bool:
+def _caused_by(e: BaseException | None, kind: type[BaseException]) -> bool:
+    """Whether ``e`` or an exception in its chain (cause, else context) is a ``kind``."""
     while e is not None:
-        if isinstance(e, WriterStalledError):
+        if isinstance(e, kind):
             return True
         e = e.__cause__ or e.__context__
     return False
+
+
+def _leave(code: int) -> None:
+    """End the process now with ``code``, its output flushed (no interpreter shutdown)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 class _StdoutWhoseReaderMayLeave:
@@ -108,7 +117,7 @@ def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
         if not isinstance(stdout, _StdoutWhoseReaderMayLeave) and hasattr(stdout, "fileno"):
             sys.stdout = _StdoutWhoseReaderMayLeave(stdout)  # type: ignore[assignment]
         try:
-            return int(main(argv) if prog is None else main(argv, prog=prog))
+            code = int(main(argv) if prog is None else main(argv, prog=prog))
         except SystemExit:
             raise
         except BaseException as e:
@@ -116,16 +125,18 @@ def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
             if debug:
                 traceback.print_exc()
             print(text, file=sys.stderr)
-            if _stalled(e):
-                sys.stdout.flush()
-                sys.stderr.flush()
-                os._exit(int(code))
-            return int(code)
+            if _caused_by(e, WriterStalledError):
+                _leave(int(code))
         finally:
             if sys.stdout is not stdout:
                 sys.stdout.flush()  # what is buffered goes now, or nowhere if the reader left
                 sys.stdout = stdout
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
+        if code == Exit.INTERRUPTED and mip_mj.AS_COMMAND:
+            # CPython ends a process by SIGINT (status −2) whatever its exit code, once a Ctrl-C has
+            # passed through some of its own code paths (seen during imports); 130 it is.
+            _leave(int(code))
+        return int(code)
 
     return wrapped
