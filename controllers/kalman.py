@@ -9,8 +9,11 @@ import numpy as np
 
 from mip_mj.controllers.estimators import ComplementaryFilter, Estimator, LinearForm
 from mip_mj.robot.linear import discretize, state_space
-from mip_mj.robot.measurement import IMU_HEIGHT, SensorsConfig, linear_measurement, measurement_covariance
+from mip_mj.robot.measurement import ACC_X, ACC_Z, IMU_HEIGHT, SensorsConfig, linear_measurement, measurement_covariance
 from mip_mj.robot.params import MipParams
+
+#: The accelerometer's rows of y (acc_x, acc_z), whose noise ``acc_std_scale`` scales.
+ACC_ROWS = np.ix_([ACC_X, ACC_Z], [ACC_X, ACC_Z])
 
 
 class SteadyKalman(Estimator):
@@ -30,7 +33,9 @@ class SteadyKalman(Estimator):
     The default 1e-5 lies inside the range (3e-6 … 2e-4, at 200 Hz) for which a discrete LQR on
     Table 1 with the weights that reproduce the paper's K (Q = diag(2, 0.796, 1, 0.998, 4.501,
     1.03), R = 0.8 I), fed by this filter, stays stable on all 256 corners of the ±25 % box;
-    1e-6 and 3e-4 lose some corners, 5e-4 almost all. Measurement noise:
+    1e-6 and 3e-4 lose some corners, 5e-4 almost all. ``acc_std_scale`` multiplies the
+    accelerometer's standard deviations in R (> 1: the filter leans on the gyro, the encoders and
+    the model, and less on that fragile linear model; 1: the datasheet's). Measurement noise:
     :func:`mip_mj.robot.measurement.measurement_covariance` (biases are not modelled: they
     give a steady error), plus the torque disturbance's own effect on the accelerometer,
     ``torque_std² D Dᵀ`` (its cross-covariance with the process noise is left out).
@@ -44,13 +49,14 @@ class SteadyKalman(Estimator):
     name: ClassVar[str] = "kalman"
 
     def __init__(self, dt: float, params: MipParams, config: SensorsConfig, torque_std: float = 0.075,
-                 state_std: float = 1e-5, imu_height: float = IMU_HEIGHT, disturbance_std: float = 0.0) -> None:
+                 state_std: float = 1e-5, imu_height: float = IMU_HEIGHT, disturbance_std: float = 0.0,
+                 acc_std_scale: float = 1.0) -> None:
         import scipy.linalg
 
         super().__init__(dt, params)
-        if not (torque_std >= 0 and state_std > 0 and disturbance_std >= 0):
-            raise ValueError(f"torque_std and disturbance_std must be >= 0 and state_std > 0, got "
-                             f"{torque_std}, {disturbance_std}, {state_std}")
+        if not (torque_std >= 0 and state_std > 0 and disturbance_std >= 0 and acc_std_scale > 0):
+            raise ValueError(f"torque_std and disturbance_std must be >= 0, state_std and acc_std_scale > 0, got "
+                             f"{torque_std}, {disturbance_std}, {state_std}, {acc_std_scale}")
         self.config = config
         self.torque_std, self.state_std, self.imu_height = float(torque_std), float(state_std), float(imu_height)
         self.disturbance_std = float(disturbance_std)
@@ -62,6 +68,8 @@ class SteadyKalman(Estimator):
         # reads (through D): the latter as measurement noise of its own (its correlation with the
         # process noise left out). Without it, a 0.5 N·m push reads as a tilt of several radians.
         self.R = measurement_covariance(config) + torque_std**2 * self.D @ self.D.T
+        self.acc_std_scale = float(acc_std_scale)
+        self.R[ACC_ROWS] *= self.acc_std_scale**2  # how little the filter trusts the accelerometer
         if np.any(np.diag(self.R) <= 0):
             raise ValueError("the Kalman filter needs every measurement noisy (R positive definite); "
                              f"got variances {np.diag(self.R)}")

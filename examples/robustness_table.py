@@ -34,8 +34,14 @@ CONTROLLERS = (
     ("lqr_delay", ["controller.name=lqr_delay", "controller.params={}"]),
     ("robust (one Lyapunov function)", ["controller.name=robust", "controller.params={}"]),
     ("lqr_integral (integral action)", ["controller.name=lqr_integral", "controller.params={}"]),
+    ("lqr_integral + disturbance observer (realistic.yaml's design)", []),
 )
-ROBOTS = (("ideal, 1 kHz", "robustness"), ("as built, 200 Hz", "realistic"))
+#: (label, scenario, what every other controller is given there): on the robot as built, the
+#: others run with their own defaults on Table 1 and the complementary filter they were measured
+#: with; the row without values is the scenario's own design (as built only).
+AS_BUILT_OTHERS = ["controller.params={}", "controller.design=null", "sensors.estimator=complementary",
+                   "sensors.estimator_params={tau: 1.0}"]
+ROBOTS = (("ideal, 1 kHz", "robustness", []), ("as built, 200 Hz", "realistic", AS_BUILT_OTHERS))
 #: The learned table's rows (learned.yaml, 100 Hz); H₂-SMC with the gains robustness.yaml gives it.
 NOMINAL_POLICY = "controllers/ppo_policy_nominal.npz"
 LEARNED = (
@@ -47,7 +53,7 @@ LEARNED = (
      ["controller.name=h2smc", "controller.params={epsilon: 0.75, k: 0.05, boundary_layer: 0.001}"]),
     ("`lqr_integral` (integral action)", ["controller.name=lqr_integral", "controller.params={}"]),
 )
-TABLES = {"realism": (CONTROLLERS, ROBOTS), "learned": (LEARNED, (("100 Hz", "learned"),))}
+TABLES = {"realism": (CONTROLLERS, ROBOTS), "learned": (LEARNED, (("100 Hz", "learned", []),))}
 
 
 def run(args: list[str]) -> subprocess.CompletedProcess:
@@ -116,8 +122,11 @@ def main() -> int:
     for i, (label, values) in enumerate(controllers):
         if a.rows and i not in a.rows:
             continue
-        for j, (robot_label, robot) in enumerate(robots):
-            c = cell(a.out / f"{i}{j}", robot, values, a.budget, a.workers, with_uniform)
+        for j, (robot_label, robot, others) in enumerate(robots):
+            if not values and not others:
+                continue  # the scenario's own design: on its own robot only
+            c = cell(a.out / f"{i}{j}", robot, [*others, *values] if values else [], a.budget, a.workers,
+                     with_uniform)
             results[f"{label} / {robot_label}"] = c
             lines.append(row(label, robot_label, c))
             print(lines[-1], flush=True)

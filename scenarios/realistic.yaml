@@ -7,34 +7,44 @@
 #   and the gear motors' 64-count encoders (3200 counts per wheel turn), read once per period
 #   (mip_mj/robot/measurement.py), into a complementary filter (controllers/estimators.py);
 # - the board runs its loop at 200 Hz with one period of computation delay.
-# The controller is the delay-aware discrete LQR (controllers/robust.py), designed at 200 Hz on the
-# model with the delay register and the motors' friction, its weights chosen so that every corner
-# of the +-25 % box stays stable (python -m mip_mj.analyze realistic certifies it corner by corner
-# and by interior search). One quadratic Lyapunov function for the whole box (controller.name=robust)
-# does not exist for this robot at this rate: its LMI is infeasible, and the run says so. Others:
-#   --set controller.name=h2smc | h2smc_discrete | lqr_delay_smc ...
+# The controller is lqr_integral (controllers/integral.py: a delay-aware discrete LQR with integral
+# action on the position and heading) fed by the Kalman filter with a disturbance observer: the
+# filter estimates the matched wheel torques and the board takes them off the command, which is
+# what rejects the pulse at this rate. Its weights, the filter's noise model and the model the
+# firmware is designed on (controller.design: a point of the box, not Table 1) were found by the
+# random search of examples/board_design.py on the linear board loop of every corner at both ends
+# of the motors' +-25 % torque constant (512 loops + nominal: all stable, the pulse's predicted
+# tilt <= 12.2 deg, no position left), then checked on MuJoCo (docs/robot-as-built.md).
+# One quadratic Lyapunov function for the whole box (controller.name=robust) does not exist for
+# this robot at this rate: its LMI is infeasible, and the run says so. Others:
+#   --set controller.name=h2smc | h2smc_discrete | lqr_delay ... (with controller.params={})
 name: realistic
-description: Delay-aware discrete LQR on the robot as built - DC gear motors on 12 V, IMU and encoders into a complementary filter, 200 Hz, one period of delay, +-25 % on Table 1 and the motors, 1 N m pulse at 4.5 s.
+description: LQR with integral action and a disturbance observer on the robot as built - DC gear motors on 12 V, IMU and encoders into a Kalman filter, 200 Hz, one period of delay, +-25 % on Table 1 and the motors, 1 N m pulse at 4.5 s.
 seed: 2025
 robot:
   randomize: {fraction: 0.25}   # for single runs with --seed; the sweep section sets the draw
-sim: {duration: 12.0, timestep: 0.001, control_period: 0.005, control_delay: 1}
+# timestep 0.1 ms: the pulse makes a wheel slip (the floor holds ~0.2 N m of its 0.5 N m), and a
+# free wheel with its motor at the supply limit is stiff for MuJoCo's Euler step (the run refuses
+# a longer step: mip_mj.robot.motor.euler_timestep_limit, 0.217 ms on this box, 0.104 ms with the
+# worst-case search's motor mismatch on top)
+sim: {duration: 12.0, timestep: 0.0001, control_period: 0.005, control_delay: 1}
 controller:
-  name: lqr_delay
+  name: lqr_integral
+  params: {Q: [24.69, 0.0538, 0.0489, 0.0805, 4122, 0.3894], R: 28.33, Q_i: [4.286, 0.02384]}
+  design: {scale: {h: 0.75, R: 1.0027, M_b: 1.1604, M_w: 0.75, I_x: 0.75}}
 actuator:
   model: dcmotor
   torque_limit: 2.5             # the firmware's limit on a torque command, N m per wheel
   motor:
     randomize: {fraction: 0.25} # every episode's motors drawn +-25 % about the datasheet's
 sensors:
-  # a complementary filter of time constant 1 s: the tilt from the gyro, corrected by the
-  # accelerometer, position and heading from the encoders. Model-free, it holds the whole box:
-  # the Kalman filter (estimator: kalman) leans on the accelerometer's model, whose tilt
-  # coefficient a1 + h a2 - g is -0.87 m/s^2/rad at nominal and changes sign across the box,
-  # and loses 32 corners (python -m mip_mj.analyze realistic --set sensors.estimator=kalman);
-  # tau 0.5 s loses 96, 0.2 s every one.
-  estimator: complementary
-  estimator_params: {tau: 1.0}
+  # the steady-state Kalman filter with two disturbance states (the matched wheel torques). It
+  # leans on the gyro, the encoders and the model, and little on the accelerometer
+  # (acc_std_scale 8.1), whose tilt coefficient a1 + h a2 - g is -0.87 m/s^2/rad at nominal and
+  # changes sign across the box. The complementary filter (estimator: complementary, tau 1 s),
+  # model-free, holds the box without the pulse but gives no disturbance estimate.
+  estimator: kalman
+  estimator_params: {torque_std: 0.00904, state_std: 0.00025, disturbance_std: 0.0014, acc_std_scale: 8.141}
 disturbances:
   - {target: wheel_torque, shape: pulse, magnitude: 1.0, start: 4.5, duration: 1.0, split: [0.5, 0.5]}
 success:

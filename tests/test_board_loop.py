@@ -14,12 +14,17 @@ from mip_mj.scenario import load
 from mip_mj.sim.loop import simulate
 from mip_mj.sim.setup import make_controller
 from mip_mj.sim.trajectory import Status
+from mip_mj.verdict.outcome import evaluate
 
 NOMINAL_ROBOT = ["robot.randomize=null", "actuator.motor.randomize=null", "disturbances=[]"]
 
 
 def realistic(*sets: str):
-    return load("realistic", overrides=[*NOMINAL_ROBOT, *sets])
+    """realistic.yaml on its nominal robot; another ``controller.name`` with its own defaults,
+    designed on Table 1 (the shipped design's params and design point are lqr_integral's)."""
+    renamed = any(s.startswith("controller.name=") for s in sets)
+    other = ["controller.params={}", "controller.design=null"] if renamed else []
+    return load("realistic", overrides=[*NOMINAL_ROBOT, *other, *sets])
 
 
 @pytest.mark.parametrize("period, delay", [(0.001, 0), (0.005, 1), (0.002, 2)])
@@ -58,9 +63,15 @@ def test_the_motor_and_the_estimator_are_in_the_loop():
 def test_the_analysis_predicts_the_mujoco_robot_as_built(period, delay):
     """H₂ (the paper's LQR gain, no switching term) on the robot with DC motors, IMU and encoders
     into the Kalman filter: where the board loop is Schur the MuJoCo robot holds for 4 s; where
-    it is not, it falls."""
+    it is not, the verdict fails it: it falls, or (at a 0.1 ms step, which integrates the saturated
+    motors' back-EMF) stays up only by saturating its motors, spinning on the spot."""
     sc = realistic("controller.name=h2", f"sim.control_period={period}", f"sim.control_delay={delay}",
                    "sim.duration=4.0", "initial.phi=0.02")
     predicted = robot_loop(sc, make_controller(sc).small_signal(), sc.base_params()).modes()
     traj = simulate(sc)
-    assert (traj.status == Status.OK) == predicted.stable, (predicted, traj.status, traj.reason)
+    out = evaluate(sc, traj)
+    if predicted.stable:
+        assert traj.status == Status.OK and out.metrics["peak_torque"] < sc.actuator.torque_limit, (predicted, out)
+    else:
+        assert not out.success, (predicted, out)
+        assert traj.status != Status.OK or out.metrics["peak_torque"] == pytest.approx(sc.actuator.torque_limit)

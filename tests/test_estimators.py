@@ -218,3 +218,15 @@ def test_the_disturbance_observer_is_its_linear_form_and_finds_a_matched_torque(
         kf.predict(a)
         x, w = Phi @ x + Gam @ (a + push), a
     assert kf.disturbance == pytest.approx(push, rel=1e-2)
+
+
+def test_acc_std_scale_makes_the_kalman_filter_lean_less_on_the_accelerometer():
+    """acc_std_scale multiplies the accelerometer's noise in the filter's model: its gain on the
+    accelerometer falls, and its predicted tilt error grows (it knows it is told less)."""
+    base = SteadyKalman(DT, NOMINAL, CONFIG, disturbance_std=0.002)
+    less = SteadyKalman(DT, NOMINAL, CONFIG, disturbance_std=0.002, acc_std_scale=8.0)
+    np.testing.assert_allclose(less.R[4:, 4:], 64 * base.R[4:, 4:])
+    assert np.abs(less.M_z[:, 4:]).max() < 0.2 * np.abs(base.M_z[:, 4:]).max()
+    assert less.P_post[4, 4] > base.P_post[4, 4]
+    with pytest.raises(ValueError, match="acc_std_scale"):
+        SteadyKalman(DT, NOMINAL, CONFIG, acc_std_scale=0.0)

@@ -71,3 +71,16 @@ def test_a_design_that_cannot_exist_is_one_clear_line():
                "--no-mcap", "--no-rerun")
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "infeasible" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_timestep_too_long_for_the_dc_motors_is_bad_input(tmp_path):
+    """A wheel that slips with its motor at the supply limit is stiff for the Euler step: a DC-motor
+    scenario whose timestep is too long for its box is refused before anything runs."""
+    done = cli("mip_mj.run", "realistic", "--set", "sim.timestep=0.001", "--out", str(tmp_path))
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "sim.timestep" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())
+    ok = load("realistic", overrides=["actuator.motor.randomize=null", "robot.randomize=null", "sweep=null",
+                                      "sim.timestep=0.0005"])
+    from mip_mj.cli.preflight import check_motor_step
+    check_motor_step(ok)  # 0.5 ms is within the limit of the nominal wheel and motor (0.60 ms)

@@ -82,6 +82,31 @@ def compile_model(sc: Scenario) -> None:
         raise ScenarioError(f"{sc.source}: robot: MuJoCo cannot compile {path}: {one_line(e)}") from None
 
 
+def check_motor_step(sc: Scenario) -> None:
+    """ScenarioError when ``sim.timestep`` is too long for the DC motors' Euler step
+    (:func:`mip_mj.robot.motor.euler_timestep_limit`) on the worst robot the scenario draws: the
+    lightest wheel of its box and the most damping motor of its ``randomize``, after ``mismatch``."""
+    from mip_mj.robot.motor import euler_timestep_limit
+    from mip_mj.scenario.board import board_motor
+
+    motor = board_motor(sc)
+    if motor is None:
+        return
+    motor = motor.scaled(dict(sc.actuator.motor.mismatch))
+    rnd = sc.actuator.motor.randomize
+    if rnd is not None:
+        worst = {"resistance": 1 - rnd.fraction, "torque_constant": 1 + rnd.fraction, "back_emf": 1 + rnd.fraction}
+        motor = motor.scaled({n: f for n, f in worst.items() if n in rnd.names})
+    boxes = [b for b in (sc.sweep, sc.robot.randomize) if b is not None and "I_a" in b.names]
+    inertia = sc.base_params().I_a * (1 - max((b.fraction for b in boxes), default=0.0))
+    limit = euler_timestep_limit(inertia, motor)
+    if sc.sim.timestep > limit:
+        raise ScenarioError(f"{sc.source}: sim.timestep {sc.sim.timestep:g} s is too long for the DC motors: a "
+                            f"wheel that spins free with its motor at the supply limit needs a step of at most "
+                            f"{limit * 1e3:.3g} ms on the lightest wheel and the most damping motor drawn "
+                            f"(Euler: 2 I R/(Kt Ke))")
+
+
 def design(sc: Scenario) -> Controller:
     """The scenario's controller, or ScenarioError when its design fails."""
     try:
@@ -109,7 +134,9 @@ def announce(sc: Scenario, ctrl: Controller, quiet: bool = False) -> str | None:
 
 def check(sc: Scenario, limits: Limits, *, mcap: bool = True, rerun: bool = True, streamed: bool = False) -> None:
     """What is checked before the episode, each a ScenarioError: its sizes (``mcap``, ``rerun``:
-    the logs it writes; ``streamed``: see :func:`estimate`) and its model. The controller's
+    the logs it writes; ``streamed``: see :func:`estimate`), its model and, with DC motors, its
+    timestep (:func:`check_motor_step`). The controller's
     design is checked where it is made, by :func:`design`."""
     check_size(sc, limits, mcap, rerun, streamed)
     compile_model(sc)
+    check_motor_step(sc)

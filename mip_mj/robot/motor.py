@@ -222,6 +222,16 @@ def apply_dcmotor(spec: mujoco.MjSpec, motor: MotorParams) -> None:
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
 
 
+def euler_timestep_limit(wheel_inertia: float, motor: MotorParams) -> float:
+    """The longest physics step (s) at which MuJoCo's Euler step keeps a wheel stable that spins
+    free (slipping, or off the floor) with its motor at the supply limit: the motor then damps it
+    at c = Kt·Ke/R (N·m·s/rad at the hinge), explicitly, a rate c/I on the wheel's inertia I about
+    its axle (kg·m²), and Euler needs dt·c/I < 2. (The gearbox friction, the hinge's damping, is
+    implicit.) On Table 1's wheel with the datasheet's motor: 0.60 ms. The 1 N·m pulse makes a
+    wheel of this light robot slip: the floor's friction holds about 0.2 N·m of it."""
+    return 2.0 * wheel_inertia * motor.resistance / (motor.torque_constant * motor.back_emf)
+
+
 def current_command(torque: float, true: MotorParams, board: MotorParams) -> float:
     """The dcmotor's ``ctrl`` (motor-shaft N·m) for an output torque command ``torque`` (N·m):
     the firmware sets the current T/Kt of the ``board``'s (datasheet) constants, the ``true``
