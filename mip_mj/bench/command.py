@@ -10,7 +10,8 @@ subtracting a 5 s run from a 60 s run); a sweep worker's episodes per simulated 
 the parts of an episode (:mod:`mip_mj.bench.sweep`; ``--sweep-1000``: also a whole
 1,000-episode sweep on two workers); the
 whole-process wall time of ``python -m mip_mj.run disturbance`` with a warm and with an
-empty numba cache; the linear model's 10 s episode. Each figure and its bare loop are
+empty numba cache; ``env.step`` of MipMj-v0 at 1 kHz against a bare ``mj_step`` of its own model
+(:mod:`mip_mj.bench.gym_step`); the linear model's 10 s episode. Each figure and its bare loop are
 the medians of runs timed alternately (:mod:`mip_mj.bench.timing`), so both met the same load.
 """
 
@@ -31,10 +32,11 @@ import mujoco
 import numpy as np
 
 from mip_mj import controllers
+from mip_mj.bench.gym_step import env_step_1khz, env_step_line
 from mip_mj.bench.replay import replay as replay_physics
 from mip_mj.bench.startup import startup, startup_lines
 from mip_mj.bench.sweep import sweep_1000, sweep_costs, sweep_lines
-from mip_mj.bench.timing import BareStep, best_of, cpu_name, first_run_s, paired
+from mip_mj.bench.timing import BareStep, best_of, cpu_name, figure, first_run_s, paired
 from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.logs import log_process
 from mip_mj.logs.recording import Outputs, run_logged
@@ -48,12 +50,6 @@ from mip_mj.sim.setup import make_controller
 from mip_mj.sim.trajectory import Status
 
 DISTURBANCE, NOMINAL = "disturbance", "nominal"  # shipped scenarios
-
-
-def figure(seconds: float, bare_us: float, steps: int) -> dict[str, float]:
-    """``seconds`` for ``steps`` physics steps, per step and as a ratio to ``bare_us``."""
-    us = seconds / steps * 1e6
-    return {"us_per_step": us, "bare_us": bare_us, "ratio_to_bare": us / bare_us}
 
 
 def closed_loop(name: str, duration: float, bare: BareStep, python: bool = False) -> dict[str, float]:
@@ -154,6 +150,7 @@ def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str,
     res["gym_vector_steps_per_s"] = throughput(16, 100 if quick else 300,
                                                modes=("batched", "sync", "bare") if quick else
                                                ("batched", "sync", "async", "bare"))
+    res["gym_env_step_1khz"] = env_step_1khz(1000 if quick else 4000, 3 if quick else 5)
     res["command_first_run_s"] = first_run_s([DISTURBANCE])
     res["linear_10s_episode_s"] = linear_episode_s()
     h = sorted(bare.history)
@@ -209,6 +206,7 @@ def table(r: dict[str, Any]) -> str:
               f"linear model, H2-SMC, 10 s at 1 kHz: {r['linear_10s_episode_s']:.3f} s"]
     lines += startup_lines(r["startup"])
     g = r["gym_vector_steps_per_s"]
+    lines.append(env_step_line(r["gym_env_step_1khz"]))
     lines.append("Gymnasium, 16 robots at 100 Hz, robot-steps/s: " + ", ".join(f"{k} {v:,.0f}" for k, v in g.items())
                  + " (bare: one robot's mj_step for the same physics)")
     lines.append(f"the bare loop over this run ({h['loops']} loops): {h['min']:.2f}–{h['max']:.2f} µs/step, median "

@@ -36,13 +36,13 @@ def best_of(fn: Callable[[], object], repeat: int = 3) -> float:
 
 
 class BareStep:
-    """The bare physics: ``steps`` × ``mj_step`` of the Table 1 model from its upright
+    """The bare physics: ``steps`` × ``mj_step`` of the Table 1 model (or ``model``) from its upright
     keyframe, from a Python loop (:meth:`loop_us`) or one ``mj_step(m, d, n)`` (:meth:`nstep_us`),
     with MuJoCo's profiling timers off as mip-mj's loops step (:func:`mip_mj.sim.native.timers_off`;
     ``timers=True``: as the bindings leave them, what a plain loop pays)."""
 
-    def __init__(self, steps: int) -> None:
-        self.model = compile_model()
+    def __init__(self, steps: int, model: mujoco.MjModel | None = None) -> None:
+        self.model = compile_model() if model is None else model  # another model: one with the keyframe
         self.data = mujoco.MjData(self.model)
         self.steps = steps
         self.history: list[float] = []  # every loop_us() of the run (timers off): how the machine's load moved
@@ -66,6 +66,12 @@ class BareStep:
             t = time.perf_counter()
             mujoco.mj_step(m, d, self.steps)
             return (time.perf_counter() - t) / self.steps * 1e6
+
+
+def figure(seconds: float, bare_us: float, steps: int) -> dict[str, float]:
+    """``seconds`` for ``steps`` physics steps, per step and as a ratio to ``bare_us``."""
+    us = seconds / steps * 1e6
+    return {"us_per_step": us, "bare_us": bare_us, "ratio_to_bare": us / bare_us}
 
 
 def paired(fn: Callable[[], object], bare: BareStep, repeat: int = 5,

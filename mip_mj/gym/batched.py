@@ -2,8 +2,8 @@
 
 Each robot's episode is built by its own :class:`~mip_mj.gym.scaled.ScaledMipMjEnv` (the
 same seeds, parameter draw, randomization, disturbances and noise), then all N are advanced
-one control period by :func:`step_all`, one numba call that runs the testbed's control step
-(:mod:`mip_mj.sim.step`'s compiled twins: saturate, delay, disturbance table, ``mj_step``
+one control period by :func:`mip_mj.gym.compiled.step_all`, one numba call that runs the
+testbed's control step (:mod:`mip_mj.sim.step`'s compiled twins: saturate, delay, disturbance table, ``mj_step``
 through :mod:`mip_mj.sim.native`, the state read) on every robot's own MjData. The
 observation, reward and end flags are then computed for all N at once with the single env's
 own functions, so robot i is env i of a ``SyncVectorEnv`` of ``MipMj-v1`` step for step
@@ -25,57 +25,12 @@ from gymnasium.vector import AutoresetMode
 from numba import typed
 
 from mip_mj.controllers.policy import scaled_observation
+from mip_mj.gym.compiled import OK, step_all, views
 from mip_mj.gym.randomize import Randomization
 from mip_mj.gym.reward import RewardWeights
 from mip_mj.gym.scaled import V1_MAX_EPISODE_STEPS, ScaledMipMjEnv
-from mip_mj.numba_cache import cached_njit
-from mip_mj.robot.plant_kernel import read_state
 from mip_mj.scenario import Scenario
 from mip_mj.sim import compiled_loop, native
-from mip_mj.sim.step import apply_forces_jit, delayed_jit, reset_by_mujoco_jit, saturate_jit, torque_ok_jit
-
-OK, NOT_FINITE, TOO_LARGE, UNSTABLE = range(4)  # step_all's outcome per robot
-
-
-@cached_njit()
-def step_all(active, k, cmd, ratio, period, limit, ptrs, mj, ring, ev_step, ev_value, ev_next, ev_current,
-             dofs, u, state, outcome):
-    """One control period for every ``active`` robot i at its sample ``k[i]``: command ``cmd[i]``
-    (N·m) saturated at ``limit`` and delayed (``ring[i]``), its disturbance table
-    (``ev_step[i]`` physics steps, ``ev_value[i]``, from ``ev_next[i]``), ``ratio`` ``mj_step``s;
-    writes the applied torque ``u[i]``, the new state ``state[i]`` (unless unstable) and
-    ``outcome[i]``; advances ``k[i]`` when OK. ``mj[i]`` = (qpos, qvel, ctrl, qfrc_applied,
-    chassis xfrc_applied, time) of robot i's MjData; ``ptrs[i]`` = (model, data) addresses."""
-    for i in range(k.shape[0]):
-        if not active[i]:
-            continue
-        qpos, qvel, ctrl, qfrc, xfrc, clock = mj[i]
-        T1, T2 = cmd[i, 0], cmd[i, 1]
-        if not torque_ok_jit(T1, T2):
-            outcome[i] = NOT_FINITE if np.isnan(T1 + T2) or np.isinf(T1 + T2) else TOO_LARGE
-            continue
-        T1, T2 = delayed_jit(ring[i], k[i], saturate_jit(T1, limit), saturate_jit(T2, limit))
-        ctrl[0], ctrl[1] = T1, T2
-        u[i, 0], u[i, 1] = T1, T2
-        i0 = k[i] * ratio
-        begin = i0
-        steps, values = ev_step[i], ev_value[i]
-        while ev_next[i] < steps.shape[0] and steps[ev_next[i]] < i0 + ratio:
-            e = steps[ev_next[i]]
-            for _ in range(e - begin):
-                native.mj_step(ptrs[i, 0], ptrs[i, 1])
-            ev_current[i, :] = values[ev_next[i]]
-            apply_forces_jit(qfrc, xfrc, dofs, ev_current[i])
-            begin = e
-            ev_next[i] += 1
-        for _ in range(i0 + ratio - begin):
-            native.mj_step(ptrs[i, 0], ptrs[i, 1])
-        if reset_by_mujoco_jit(clock[0], k[i] * period, 0.5 * period):
-            outcome[i] = UNSTABLE
-            continue
-        read_state(qpos, qvel, state[i])
-        k[i] += 1
-        outcome[i] = OK
 
 
 class BatchedMipMjEnv(gym.vector.VectorEnv):
@@ -115,18 +70,15 @@ class BatchedMipMjEnv(gym.vector.VectorEnv):
         ep = self.envs[i]._episode
         if ep.board is not None or (ep.dist and not compiled_loop.tabulable(ep)):
             raise ValueError("BatchedMipMjEnv: a board or a state-dependent disturbance needs the Python loop")
-        m, d = ep.model, ep.data
-        body, dofs = compiled_loop.acted_on(ep)
+        mj, dofs, self.ptrs[i] = views(ep)
         if ep.dist:  # (0, 0) without disturbances; every robot of the batch has the same structure
             self.dofs[:] = dofs
-        views = (d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xfrc_applied[body], native.time_view(d))
-        steps, values = compiled_loop.disturbance_table(ep, 0, ep.n_ctrl, compiled_loop.AppliedForces.of(m))
-        for lst, item in ((self.mj, views), (self.ring, ep.pending), (self.ev_step, steps), (self.ev_value, values)):
+        steps, values = compiled_loop.disturbance_table(ep, 0, ep.n_ctrl, compiled_loop.AppliedForces.of(ep.model))
+        for lst, item in ((self.mj, mj), (self.ring, ep.pending), (self.ev_step, steps), (self.ev_value, values)):
             if len(lst) > i:
                 lst[i] = item
             else:
                 lst.append(item)
-        self.ptrs[i] = m._address, d._address
         self.k[i] = self.steps[i] = self.ev_next[i] = 0
         self.ev_current[i] = 0.0
         self.state[i], self.obs[i] = ep.traj.state[0], obs

@@ -4,7 +4,8 @@ It drives :class:`mip_mj.sim.episode.Episode`, the loop ``python -m mip_mj.run``
 control period per step: ``reset(seed=s)`` builds the episode exactly as
 ``python -m mip_mj.run SCENARIO --seed s`` does (the robot's randomized parameters, the
 disturbances and the sensor noise all drawn from ``s``); ``step(action)`` applies the wheel
-torques for ``sim.control_period`` seconds. :mod:`mip_mj.gym.scaled` is ``MipMj-v1``, the
+torques for ``sim.control_period`` seconds (from the second step on in one compiled call,
+:mod:`mip_mj.gym.fast`, with the same samples). :mod:`mip_mj.gym.scaled` is ``MipMj-v1``, the
 same loop with Gymnasium's conventions (scaled spaces, a registered time limit).
 """
 
@@ -19,6 +20,7 @@ import numpy as np
 
 from mip_mj import scenario as scenario_mod
 from mip_mj.controllers.policy import OBSERVATION_NAMES, observation
+from mip_mj.gym.fast import CompiledStep, compilable
 from mip_mj.gym.render import Renderer, unavailable
 from mip_mj.gym.reward import RewardWeights
 from mip_mj.scenario import Scenario
@@ -29,6 +31,7 @@ from mip_mj.verdict.outcome import Outcome, evaluate
 
 #: Upper bound (exclusive) of the episode seeds drawn when ``reset`` gets no seed.
 SEED_BOUND = 2**32
+FLOAT64 = np.dtype(np.float64)  # a dtype, not the type: np.asarray converts no descriptor (0.2 µs a step here)
 
 
 def load_scenario(scenario: str | Path | Scenario, overrides: Sequence[str]) -> Scenario:
@@ -93,6 +96,7 @@ class MipMjEnv(gym.Env):
         self.render_mode = render_mode
         self._renderer = Renderer(width, height) if render_mode else None
         self._episode: Episode | None = None
+        self._compiled: CompiledStep | None = None
         self._obs = np.zeros(self.observation_space.shape)
         self._done = True
 
@@ -108,7 +112,8 @@ class MipMjEnv(gym.Env):
 
     def torque(self, action: np.ndarray) -> np.ndarray:
         """The wheel torques [T1, T2] (N·m, float64) an action commands."""
-        return np.asarray(action, dtype=np.float64).reshape(2)
+        cmd = np.asarray(action, FLOAT64)
+        return cmd if cmd.shape == (2,) else cmd.reshape(2)
 
     def episode_scenario(self, seed: int) -> Scenario:
         """The scenario episode ``seed`` runs."""
@@ -128,6 +133,9 @@ class MipMjEnv(gym.Env):
             raise ValueError(f"{sc.source}: initial: {ep.traj.reason}")
         self._obs = self.encode(meas, ep.traj.reference[0])
         self._done = False
+        own = type(self).encode is MipMjEnv.encode  # v0's observation: written by the compiled step
+        self._compiled = (CompiledStep(ep, self.weights.vector(), self._obs if own else np.zeros(0))
+                          if compilable(ep) else None)
         return self._obs.copy(), {**self._sample_info(), "seed": ep_seed, "params": params.as_dict()}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -135,7 +143,21 @@ class MipMjEnv(gym.Env):
         if ep is None or self._done:
             raise RuntimeError("MipMjEnv.step: the episode has ended; call reset()")
         cmd = self.torque(action)
-        meas = ep.observe() if ep.act(cmd) else None
+        fast = self._compiled
+        if fast is not None and ep.k:  # the period, its samples and the reward's cost in one compiled call
+            info = np.empty(8)  # the info's state and torque
+            r = fast(cmd, info)
+            if r is not None:
+                k = ep.k
+                if not fast.encodes:
+                    self._obs = self.encode(fast.measured(k), ep.traj.reference[k], self._obs)
+                reward = float(self.weights.of_cost(r[1]))
+                if k < ep.n_ctrl:
+                    return self._obs.copy(), reward, False, False, {"t": r[2], "state": info[:6], "torque": info[6:]}
+                return self._stepped(cmd, k, reward)
+            meas = None
+        else:
+            meas = ep.observe() if ep.act(cmd) else None
         traj, k = ep.traj, ep.k
         if meas is None:  # a fall, or a divergence (in the torques, the physics or the state)
             state = traj.state[traj.n - 1]
@@ -146,8 +168,11 @@ class MipMjEnv(gym.Env):
         reward = self.weights.step_reward(traj.state[k], traj.reference[k], traj.u[k - 1],
                                           ep.scenario.success.fall_angle, self.limit,
                                           traj.u[k - 2] if k > 1 else None)
-        if k == ep.n_ctrl:  # the last sample: the command is held there, nothing more is simulated
-            ep.act(cmd)
+        return self._stepped(cmd, k, reward)
+
+    def _stepped(self, cmd: np.ndarray, k: int, reward: float) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if k == self._episode.n_ctrl:  # the last sample: the command is held there, nothing more is simulated
+            self._episode.act(cmd)
             return self._finish(reward, terminated=False)
         return self._obs.copy(), reward, False, False, self._sample_info()
 

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mip_mj.gym.compiled import cost
+
 
 @dataclass(frozen=True)
 class RewardWeights:
@@ -41,21 +43,28 @@ class RewardWeights:
     smooth: float = 0.0  # × |T − T⁻|²/T_max²
     bounded: bool = False  # alive·exp(−c) instead of alive − c
 
+    def vector(self) -> np.ndarray:
+        """The cost's weights in :func:`mip_mj.gym.compiled.cost`'s order: upright, position,
+        heading, effort, velocity, pitch_rate, yaw_rate, smooth."""
+        return np.array([self.upright, self.position, self.heading, self.effort, self.velocity, self.pitch_rate,
+                         self.yaw_rate, self.smooth])
+
+    def of_cost(self, c: float | np.ndarray) -> float | np.ndarray:
+        """The reward of a step that ends upright with cost ``c``."""
+        return self.alive * np.exp(-c) if self.bounded else self.alive - c
+
     def step_rewards(self, state: np.ndarray, reference: np.ndarray, torque: np.ndarray, fall_angle: float,
                      torque_limit: float, previous: np.ndarray) -> np.ndarray:
         """The rewards of steps that end upright, for states (…, 6) and references (…, 6) in
         eq. 13's order, torques (…, 2) and ``previous`` (…, 2), those of the step before (the
         torques themselves for a first step: no change). One formula, elementwise, for one
-        robot (:meth:`step_reward`) and for many (:class:`mip_mj.gym.batched.BatchedMipMjEnv`)."""
+        robot (:meth:`step_reward`), for many (:class:`mip_mj.gym.batched.BatchedMipMjEnv`) and
+        in the single env's compiled step (:func:`mip_mj.gym.compiled.cost`)."""
         s, ref, u, du = (np.asarray(a, dtype=np.float64) for a in (state, reference, torque, torque - previous))
-        ex, epsi, tilt = s[..., 0] - ref[..., 0], s[..., 2] - ref[..., 2], s[..., 4] / fall_angle
-        effort = (u[..., 0] * u[..., 0] + u[..., 1] * u[..., 1]) / (torque_limit * torque_limit)
-        change = (du[..., 0] * du[..., 0] + du[..., 1] * du[..., 1]) / (torque_limit * torque_limit)
-        cost = (self.upright * (tilt * tilt) + self.position * (ex * ex) + self.heading * (epsi * epsi)
-                + self.effort * effort + self.velocity * (s[..., 1] * s[..., 1])
-                + self.pitch_rate * (s[..., 5] * s[..., 5]) + self.yaw_rate * (s[..., 3] * s[..., 3])
-                + self.smooth * change)
-        return self.alive * np.exp(-cost) if self.bounded else self.alive - cost
+        c = cost(self.vector(), s[..., 0] - ref[..., 0], s[..., 1], s[..., 2] - ref[..., 2], s[..., 3],
+                 s[..., 4] / fall_angle, s[..., 5], u[..., 0], u[..., 1], du[..., 0], du[..., 1],
+                 torque_limit * torque_limit)
+        return self.of_cost(c)
 
     def step_reward(self, state: np.ndarray, reference: np.ndarray, torque: np.ndarray,
                     fall_angle: float, torque_limit: float, previous: np.ndarray | None = None) -> float:

@@ -43,7 +43,8 @@ def _policy(gain: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
 def _rate(vec: gym.vector.VectorEnv, act: Callable, n: int, steps: int, seed: int) -> float:
     try:
         obs, _ = vec.reset(seed=seed)
-        obs, *_ = vec.step(act(obs))  # warm (compilation, worker start)
+        for _ in range(2):  # warm: compilation, worker start, the single env's compiled step (its 2nd step)
+            obs, *_ = vec.step(act(obs))
         t0 = time.perf_counter()
         for _ in range(steps):
             obs, *_ = vec.step(act(obs))
