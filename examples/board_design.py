@@ -76,9 +76,11 @@ class Screening:
                 f"{worst(self.torque):.2f} N m; wheel speed {worst(self.speed):.1f} rad/s; position left "
                 f"{worst(self.offset):.3f} m")
 
-    def cost(self) -> float:
+    def cost(self, tilt_target: float = 16.0) -> float:
+        """The search's cost: a soft count of the loops that fail a target (ρ ≤ 0.998 weighs 3, the
+        pulse's tilt ``tilt_target`` degrees, the position left 2 cm, the wheel speed MAX_SPEED)."""
         deg = np.degrees(np.minimum(self.tilt, 1.0))
-        bad = (3 / (1 + np.exp(-(self.rho - 0.998) / 0.0005)) + 1 / (1 + np.exp(-(deg - 16) / 1.5))
+        bad = (3 / (1 + np.exp(-(self.rho - 0.998) / 0.0005)) + 1 / (1 + np.exp(-(deg - tilt_target) / 1.5))
                + 1 / (1 + np.exp(-(self.offset - 0.02) / 0.004)) + 1 / (1 + np.exp(-(self.speed - MAX_SPEED) / 1.0)))
         return float(np.minimum(bad, 1.0).sum() + np.maximum(self.torque - 2.2, 0).sum())
 
@@ -152,15 +154,15 @@ def overrides(sc: scenario_mod.Scenario, th: np.ndarray) -> list[str]:
             f"controller.design={{scale: {{{scale}}}}}"]
 
 
-def search(name: str, sets: list[str], iterations: int, seed: int) -> None:
+def search(name: str, sets: list[str], iterations: int, seed: int, tilt_target: float) -> None:
     sc = scenario_mod.load(name, sets)
     best = vector(sc)
-    cost = screen(sc).cost()
+    cost = screen(sc).cost(tilt_target)
     rng, sigma = np.random.default_rng(seed), 0.3
     for it in range(iterations):
         cand = best + sigma * rng.standard_normal(best.size)
         try:
-            c = screen(scenario_mod.load(name, [*sets, *overrides(sc, cand)])).cost()
+            c = screen(scenario_mod.load(name, [*sets, *overrides(sc, cand)])).cost(tilt_target)
         except Exception:  # a design the weights make infeasible
             c = np.inf
         if c < cost:
@@ -177,9 +179,11 @@ def main() -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--search", type=int, default=0, metavar="N", help="iterations of the random search")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tilt-target", type=float, default=16.0, metavar="DEG",
+                   help="the pulse's predicted tilt the search counts as a failure above (default 16)")
     a = p.parse_args()
     if a.search:
-        search(a.scenario, a.set, a.search, a.seed)
+        search(a.scenario, a.set, a.search, a.seed, a.tilt_target)
     else:
         print(screen(scenario_mod.load(a.scenario, a.set)).line())
 

@@ -110,6 +110,7 @@ def main() -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--rows", type=int, nargs="*", help="controller rows to run (0-based; default all)")
     p.add_argument("--table", choices=sorted(TABLES), default="realism")
+    p.add_argument("--robot", help="only this robot's cells (its scenario: robustness, realistic, learned)")
     a = p.parse_args()
     controllers, robots = TABLES[a.table]
     with_uniform = a.table == "learned"
@@ -123,7 +124,7 @@ def main() -> int:
         if a.rows and i not in a.rows:
             continue
         for j, (robot_label, robot, others) in enumerate(robots):
-            if not values and not others:
+            if (not values and not others) or (a.robot and robot != a.robot):
                 continue  # the scenario's own design: on its own robot only
             c = cell(a.out / f"{i}{j}", robot, [*others, *values] if values else [], a.budget, a.workers,
                      with_uniform)

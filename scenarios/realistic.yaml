@@ -31,7 +31,7 @@ sim: {duration: 12.0, timestep: 0.0001, control_period: 0.005, control_delay: 1}
 controller:
   name: lqr_integral
   params: {Q: [24.69, 0.0538, 0.0489, 0.0805, 4122, 0.3894], R: 28.33, Q_i: [4.286, 0.02384]}
-  design: {scale: {h: 0.75, R: 1.0027, M_b: 1.1604, M_w: 0.75, I_x: 0.75}}
+  design: {scale: {R: 1.0027, M_b: 1.1604, M_w: 0.75, I_x: 0.75}}
 actuator:
   model: dcmotor
   torque_limit: 2.5             # the firmware's limit on a torque command, N m per wheel
