@@ -14,7 +14,8 @@
 # firmware is designed on (controller.design: a point of the box, not Table 1) were found by the
 # random search of examples/board_design.py on the linear board loop of every corner at both ends
 # of the motors' +-25 % torque constant (512 loops + nominal: all stable, the pulse's predicted
-# tilt <= 12.2 deg, no position left), then checked on MuJoCo (docs/robot-as-built.md).
+# tilt <= 8.8 deg, no position left), then checked on MuJoCo: 251/256 corners hold the pulse
+# (docs/robot-as-built.md).
 # One quadratic Lyapunov function for the whole box (controller.name=robust) does not exist for
 # this robot at this rate: its LMI is infeasible, and the run says so. Others:
 #   --set controller.name=h2smc | h2smc_discrete | lqr_delay ... (with controller.params={})
