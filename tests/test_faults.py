@@ -355,3 +355,21 @@ def test_replay_refuses_every_corrupt_or_foreign_input_in_one_line(good_mcap, tm
     (tmp_path / "cut.mcap").write_bytes(data[: len(data) * 2 // 3])  # truncated but recoverable
     assert replay.main([str(tmp_path / "cut.mcap"), "--save", str(tmp_path / "cut.rrd")]) == 0
     assert "truncated" in capsys.readouterr().err
+
+
+def test_a_stop_while_a_chunk_is_handed_on_loses_no_sample():
+    """A Ctrl-C that arrives as the loop hands a chunk to its sink, before the sink could hold it
+    off itself, is held by the loop: the chunk is delivered, then the episode ends interrupted,
+    and the sink has every sample simulated, each once."""
+    sc = load("disturbance", overrides=["sim.duration=5"])
+    got = []
+
+    def sink(chunk):
+        if not got:
+            os.kill(os.getpid(), signal.SIGINT)  # as the first chunk is handed on
+        got.append(chunk.t[: chunk.n].copy())
+
+    traj = loop.simulate(sc, sink=sink, keep_on_interrupt=True)
+    assert traj.status == "interrupted" and traj.n == 1000, (traj.status, traj.n)  # after the first chunk
+    assert len(got) == 1
+    np.testing.assert_array_equal(np.concatenate(got), traj.t[: traj.n])

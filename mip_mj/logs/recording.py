@@ -5,11 +5,7 @@ is streamed (:func:`mip_mj.sim.loop.simulate` ``stream``): its memory stays boun
 
 from __future__ import annotations
 
-import contextlib
 import json
-import signal
-import threading
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,32 +24,10 @@ from mip_mj.scenario.draws import episode_params
 from mip_mj.scenario.windows import disturbance_windows
 from mip_mj.sim.loop import ChunkSink, simulate
 from mip_mj.sim.setup import make_controller
+from mip_mj.sim.stops import raise_stops, stops_deferred
 from mip_mj.sim.trajectory import Trajectory
 from mip_mj.verdict.outcome import Outcome, evaluate
 from mip_mj.verdict.summary import as_json
-
-
-@contextlib.contextmanager
-def stops_deferred() -> Iterator[list[int]]:
-    """Ctrl-C and SIGTERM held while the block runs: the list yielded holds the signals that
-    arrived (the caller raises them when its work is whole). Outside the main thread, where
-    signals are not delivered, it holds nothing."""
-    caught: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield caught
-        return
-    previous = {s: signal.signal(s, lambda signum, _frame: caught.append(signum))
-                for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield caught
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-
-
-def _stopped(caught: list[int]) -> None:
-    if caught:
-        raise KeyboardInterrupt(signal.Signals(caught[0]).name)
 
 
 class Uninterrupted:
@@ -66,7 +40,7 @@ class Uninterrupted:
     def __call__(self, chunk: Trajectory) -> None:
         with stops_deferred() as caught:
             self.sink(chunk)
-        _stopped(caught)
+        raise_stops(caught)
 
 
 @dataclass(frozen=True)
@@ -222,5 +196,5 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
         npz_meta = {**meta, "status": traj.status, "reason": traj.reason}
         write_atomic(files[".npz"], lambda p: npz.write(p, traj, npz_meta))
     write_atomic(files[".json"], lambda p: p.write_text(json.dumps(record, indent=2) + "\n"))
-    _stopped(stops)  # a stop that came while the logs closed: now, with every file whole
+    raise_stops(stops)  # a stop that came while the logs closed: now, with every file whole
     return traj, outcome, record

@@ -17,6 +17,7 @@ from mip_mj.sim import compiled_loop, native
 from mip_mj.sim.episode import Episode
 from mip_mj.sim.samples import Keep
 from mip_mj.sim.setup import DataCache, make_controller
+from mip_mj.sim.stops import raise_stops, stops_deferred
 from mip_mj.sim.trajectory import Status, Trajectory
 
 #: Called as ``sink(chunk)`` with each chunk of final samples (:meth:`Trajectory.piece`: its
@@ -116,12 +117,19 @@ def _run(ep: Episode, scenario: Scenario, sink: ChunkSink | None, every: int,
     advance = python_stepper(ep, ctrl) if compiled is None else compiled_loop.stepper(ep, compiled)
     written = 0
 
-    def hand_on(i1: int) -> None:
+    def hand_on(i1: int, stopping: bool = False) -> None:
         nonlocal written
-        chunk = ep.chunk(written, i1) if sink is not None else None  # an interrupt here: handed on below
-        written = i1  # just before the call: an interrupt the sink defers to its end must not log them twice
-        if chunk is not None:
+        if sink is None:
+            written = i1
+            return
+        # a stop is held from the chunk's making to its delivery: one that comes as the hold begins
+        # leaves the chunk to the interrupt's hand_on below, one as it ends finds it delivered
+        with stops_deferred() as stops:
+            chunk = ep.chunk(written, i1)
+            written = i1
             sink(chunk)
+        if not stopping:  # the episode already ends as interrupted: a second stop changes nothing
+            raise_stops(stops)
 
     try:
         while True:
@@ -143,7 +151,7 @@ def _run(ep: Episode, scenario: Scenario, sink: ChunkSink | None, every: int,
             ep.observe()
         ep.end(Status.INTERRUPTED, f"interrupted at t = {traj.t[max(traj.n - 1, 0)]:.3f} s")
         if traj.n > written:
-            hand_on(traj.n)
+            hand_on(traj.n, stopping=True)
     return ep.result(share=True)
 
 
