@@ -2,6 +2,7 @@
 
     python examples/board_design.py realistic                 # screen the scenario's own design
     python examples/board_design.py realistic --search 300    # random search from it (seeded)
+    python examples/board_design.py realistic --search 25 --on-corners 37,124,153  # on MuJoCo
 
 Screening: on every corner of the scenario's ±fraction box, each with its motors' torque
 constant at both ends of ±25 % (g = 0.75, 1.25: what the firmware's current command becomes),
@@ -25,14 +26,21 @@ The search is a (1+1) evolution strategy in log space over the LQR weights (Q, R
 acc_std_scale) and the model the firmware is designed on (``controller.design.scale`` of h, R,
 M_b, M_w, I_x within the box). Its cost counts the loops that are unstable or slow (ρ > 0.998),
 tilt more than 16° under the pulse, or end more than 2 cm off; it prints every improvement as
-``--set`` options.
+``--set`` options. With ``--on-corners`` the search is on MuJoCo instead: a candidate the screen
+passes (every loop at ρ < 0.999) scores the listed corners of the 256-corner sweep that hold the
+pulse there (each corner run as ``python -m mip_mj.run`` runs the sweep's episode), two at a time.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -154,16 +162,41 @@ def overrides(sc: scenario_mod.Scenario, th: np.ndarray) -> list[str]:
             f"controller.design={{scale: {{{scale}}}}}"]
 
 
-def search(name: str, sets: list[str], iterations: int, seed: int, tilt_target: float) -> None:
+def holds(name: str, sets: list[str], corner: int, folder: Path) -> bool:
+    """Whether corner ``corner`` of the 256-corner sweep holds the pulse on MuJoCo."""
+    opts = [a for s in sets for a in ("--set", s)]
+    sweep = [sys.executable, "-m", "mip_mj.sweep", name, "--set", "sweep.method=corners", "-n", "256", *opts]
+    episode = folder / f"corner{corner}.yaml"
+    episode.write_text(subprocess.run([*sweep, "--write-scenario", str(corner)], capture_output=True,
+                                      text=True, check=True).stdout)
+    run = subprocess.run([sys.executable, "-m", "mip_mj.run", str(episode), "--no-mcap", "--no-rerun", "--json"],
+                         capture_output=True, text=True)
+    return run.returncode == 0
+
+
+def cost_of(name: str, sets: list[str], tilt_target: float, corners: list[int]) -> float:
+    """The screen's cost, or (``corners``) minus the corners holding on MuJoCo once the screen
+    finds every loop stable (inf when it does not)."""
+    found = screen(scenario_mod.load(name, sets))
+    if not corners:
+        return found.cost(tilt_target)
+    if (found.rho >= 0.999).any():
+        return np.inf
+    with tempfile.TemporaryDirectory() as tmp, ThreadPoolExecutor(2) as pool:
+        return -float(sum(pool.map(lambda c: holds(name, sets, c, Path(tmp)), corners)))
+
+
+def search(name: str, sets: list[str], iterations: int, seed: int, tilt_target: float,
+           corners: list[int]) -> None:
     sc = scenario_mod.load(name, sets)
     best = vector(sc)
-    cost = screen(sc).cost(tilt_target)
-    rng, sigma = np.random.default_rng(seed), 0.3
+    cost = cost_of(name, sets, tilt_target, corners)
+    rng, sigma = np.random.default_rng(seed), 0.1 if corners else 0.3
     for it in range(iterations):
         cand = best + sigma * rng.standard_normal(best.size)
         try:
-            c = screen(scenario_mod.load(name, [*sets, *overrides(sc, cand)])).cost(tilt_target)
-        except Exception:  # a design the weights make infeasible
+            c = cost_of(name, [*sets, *overrides(sc, cand)], tilt_target, corners)
+        except (ValueError, subprocess.CalledProcessError):  # a design the weights make infeasible
             c = np.inf
         if c < cost:
             best, cost, sigma = cand, c, min(sigma * 1.2, 0.6)
@@ -181,9 +214,12 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--tilt-target", type=float, default=16.0, metavar="DEG",
                    help="the pulse's predicted tilt the search counts as a failure above (default 16)")
+    p.add_argument("--on-corners", default="", metavar="I,J,...",
+                   help="search on MuJoCo: the corners (of the 256-corner sweep) to hold")
     a = p.parse_args()
     if a.search:
-        search(a.scenario, a.set, a.search, a.seed, a.tilt_target)
+        corners = [int(c) for c in a.on_corners.split(",") if c]
+        search(a.scenario, a.set, a.search, a.seed, a.tilt_target, corners)
     else:
         print(screen(scenario_mod.load(a.scenario, a.set)).line())
 
