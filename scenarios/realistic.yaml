@@ -14,7 +14,7 @@
 # firmware is designed on (controller.design: a point of the box, not Table 1) were found by the
 # random search of examples/board_design.py on the linear board loop of every corner at both ends
 # of the motors' +-25 % torque constant (512 loops + nominal: all stable, the pulse's predicted
-# tilt <= 11.2 deg, no position left), then checked on MuJoCo: 252/256 corners hold the pulse
+# tilt <= 11.2 deg, little position left), then on MuJoCo: 253/256 corners hold the pulse
 # (docs/robot-as-built.md).
 # One quadratic Lyapunov function for the whole box (controller.name=robust) does not exist for
 # this robot at this rate: its LMI is infeasible, and the run says so. Others:
@@ -31,8 +31,8 @@ robot:
 sim: {duration: 12.0, timestep: 0.0001, control_period: 0.005, control_delay: 1}
 controller:
   name: lqr_integral
-  params: {Q: [24.69, 0.0538, 0.0489, 0.0805, 4122, 0.3894], R: 46.26, Q_i: [2.73, 0.02384]}
-  design: {scale: {R: 1.0027, M_b: 1.1604, M_w: 0.75, I_x: 0.75}}
+  params: {Q: [32.21, 0.06139, 0.04345, 0.1009, 3652, 0.3517], R: 45.58, Q_i: [2.492, 0.02351]}
+  design: {scale: {h: 0.7894, R: 0.8, M_b: 1.25, M_w: 1.25, I_x: 0.75}}
 actuator:
   model: dcmotor
   torque_limit: 2.5             # the firmware's limit on a torque command, N m per wheel
@@ -41,11 +41,11 @@ actuator:
 sensors:
   # the steady-state Kalman filter with two disturbance states (the matched wheel torques). It
   # leans on the gyro, the encoders and the model, and little on the accelerometer
-  # (acc_std_scale 2), whose tilt coefficient a1 + h a2 - g is -0.87 m/s^2/rad at nominal and
+  # (acc_std_scale 3.6), whose tilt coefficient a1 + h a2 - g is -0.87 m/s^2/rad at nominal and
   # changes sign across the box. The complementary filter (estimator: complementary, tau 1 s),
   # model-free, holds the box without the pulse but gives no disturbance estimate.
   estimator: kalman
-  estimator_params: {torque_std: 0.01227, state_std: 0.0003273, disturbance_std: 0.001485, acc_std_scale: 2.03}
+  estimator_params: {torque_std: 0.01438, state_std: 0.0001788, disturbance_std: 0.001361, acc_std_scale: 3.584}
 disturbances:
   - {target: wheel_torque, shape: pulse, magnitude: 1.0, start: 4.5, duration: 1.0, split: [0.5, 0.5]}
 success:
