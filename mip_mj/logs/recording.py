@@ -22,25 +22,12 @@ from mip_mj.robot.params import MipParams
 from mip_mj.scenario import Scenario
 from mip_mj.scenario.draws import episode_params
 from mip_mj.scenario.windows import disturbance_windows
-from mip_mj.sim.loop import ChunkSink, simulate
+from mip_mj.sim.loop import simulate
 from mip_mj.sim.setup import make_controller
 from mip_mj.sim.stops import raise_stops, stops_deferred
 from mip_mj.sim.trajectory import Trajectory
 from mip_mj.verdict.outcome import Outcome, evaluate
 from mip_mj.verdict.summary import as_json
-
-
-class Uninterrupted:
-    """A chunk sink whose calls Ctrl-C and SIGTERM do not cut: a signal arriving while a chunk
-    is written is raised (as KeyboardInterrupt) once the chunk is complete."""
-
-    def __init__(self, sink: ChunkSink) -> None:
-        self.sink = sink
-
-    def __call__(self, chunk: Trajectory) -> None:
-        with stops_deferred() as caught:
-            self.sink(chunk)
-        raise_stops(caught)
 
 
 @dataclass(frozen=True)
@@ -178,7 +165,7 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
     if logged:  # written by a second process, off the loop's core, where it can run
         logs = log_process.LogProcess(make_logs, logged, estimate) if log_process.available() else make_logs()
     try:
-        traj = simulate(sc, params, sink=Uninterrupted(logs) if logs else None,
+        traj = simulate(sc, params, sink=logs,  # the loop holds Ctrl-C off while it hands a chunk on
                         on_model=logs.open if logs else None, controller=controller,
                         keep_on_interrupt=True, stream=".npz" not in files)
         # the episode is over: a stop while the logs close (the writer finishing, the recording
