@@ -46,9 +46,8 @@ import numpy as np
 
 from mip_mj import scenario as scenario_mod
 from mip_mj.analysis import sampled_loop
-from mip_mj.analysis.board_loop import BoardLoop, _Blocks, board_of
+from mip_mj.analysis.board_loop import BoardLoop, board_of
 from mip_mj.cli.preflight import design
-from mip_mj.robot.linear import discretize, state_space
 from mip_mj.robot.motor import hinge_rates_matrix
 from mip_mj.scenario.board import board_motor
 
@@ -102,16 +101,11 @@ def screen(sc: scenario_mod.Scenario) -> Screening:
     Ms, Ws, Cu, Es, Ss = [], [], [], [], []
     for c in (bx.nominal, *bx.corners):
         p = base.scaled(c.factors)
-        A, B = state_space(p)
         S = hinge_rates_matrix(p)
         for g in (1.0,) if c.index < 0 else GAINS:
             board = boards[g]
             loop = BoardLoop.of(law, p, dt, delay, board)
-            blocks = _Blocks(board.estimator[0].shape[0], law.F.shape[0], delay)
-            _, Gam = discretize(A - board.drive[1] * B @ S, B, dt)
-            W = np.zeros((loop.M.shape[0], 2))
-            W[blocks.slices["x"]], W[blocks.slices["v"]] = Gam, np.eye(2)  # the plant and the accelerometer feel it
-            Ms.append(loop.M), Ws.append(W @ np.full(2, pulse.magnitude / 2)), Ss.append(S)
+            Ms.append(loop.M), Ws.append(loop.W @ np.full(2, pulse.magnitude / 2)), Ss.append(S)
             Cu.append(loop.C_u), Es.append(loop.E)
     M, W, Cu, E, S = map(np.array, (Ms, Ws, Cu, Es, Ss))
     rho = np.abs(np.linalg.eigvals(M)).max(axis=1)

@@ -5,7 +5,7 @@
 #   driver (MuJoCo's torque input), saturating at the 12 V supply (no more 2.5 N m at any speed);
 # - sensors: an InvenSense MPU-6050 IMU (gyro and accelerometer: noise density, residual bias)
 #   and the gear motors' 64-count encoders (3200 counts per wheel turn), read once per period
-#   (mip_mj/robot/measurement.py), into a complementary filter (controllers/estimators.py);
+#   (mip_mj/robot/measurement.py), into a Kalman filter with a disturbance observer (controllers/kalman.py);
 # - the board runs its loop at 200 Hz with one period of computation delay.
 # The controller is lqr_integral (controllers/integral.py: a delay-aware discrete LQR with integral
 # action on the position and heading) fed by the Kalman filter with a disturbance observer: the
@@ -14,8 +14,8 @@
 # firmware is designed on (controller.design: a point of the box, not Table 1) were found by the
 # random search of examples/board_design.py on the linear board loop of every corner at both ends
 # of the motors' +-25 % torque constant (512 loops + nominal: all stable, the pulse's predicted
-# tilt <= 11.2 deg, little position left), then on MuJoCo: 253/256 corners hold the pulse
-# (docs/robot-as-built.md).
+# tilt <= 11.2 deg, little position left), then by its search on MuJoCo's corners (--on-corners):
+# 253/256 corners hold the pulse (docs/robot-as-built.md).
 # One quadratic Lyapunov function for the whole box (controller.name=robust) does not exist for
 # this robot at this rate: its LMI is infeasible, and the run says so. Others:
 #   --set controller.name=h2smc | h2smc_discrete | lqr_delay ... (with controller.params={})

@@ -75,3 +75,15 @@ def test_the_analysis_predicts_the_mujoco_robot_as_built(period, delay):
     else:
         assert not out.success, (predicted, out)
         assert traj.status != Status.OK or out.metrics["peak_torque"] == pytest.approx(sc.actuator.torque_limit)
+
+
+def test_a_sustained_wheel_torque_is_held_by_the_motors_with_the_robot_back_at_rest():
+    """W is how a matched wheel torque enters the board loop: under a constant d the shipped design
+    (integral action on the position) settles with the commanded torque −d and the position at 0."""
+    sc = realistic()
+    law, p = make_controller(sc).small_signal(), sc.base_params()
+    loop = robot_loop(sc, law, p)
+    d = np.array([0.3, 0.3])
+    steady = np.linalg.solve(np.eye(loop.M.shape[0]) - loop.M, loop.W @ d)
+    np.testing.assert_allclose(loop.C_u @ steady, -d, atol=1e-9)
+    assert abs(steady[0]) < 1e-9

@@ -79,8 +79,10 @@ class _Blocks:
 @dataclass(frozen=True)
 class BoardLoop:
     """``law`` in closed loop with the robot as built (module docstring) on one parameter set:
-    the augmented matrix ``M``, how the noise enters (``E``) and the commanded torque's map
-    on state and noise (``C_u``, ``D_u``). Read as :class:`mip_mj.analysis.stability.SampledLoop` is."""
+    the augmented matrix ``M``, how the noise enters (``E``), the commanded torque's map
+    on state and noise (``C_u``, ``D_u``) and how a matched wheel torque d_k [N·m per wheel, held
+    over the period] enters (``W``: through the plant, and through the accelerometer at the next
+    sample). Read as :class:`mip_mj.analysis.stability.SampledLoop` is."""
 
     law: SmallSignal
     M: np.ndarray
@@ -90,6 +92,7 @@ class BoardLoop:
     noise_cov: np.ndarray
     dt: float
     delay: int
+    W: np.ndarray | None = None  # (N, 2): s_{k+1} = M s_k + E n_k + W d_k
 
     @classmethod
     def of(cls, law: SmallSignal, params: MipParams, dt: float, delay: int, board: BoardModel) -> BoardLoop:
@@ -142,7 +145,9 @@ class BoardLoop:
             E[reg] = np.vstack([Un] + [np.zeros((2, nn))] * (delay - 1))
         put("a", Acmd, Acmdn)
         put("v", V, Vn)
-        return cls(law, M, E, U, Un, board.noise_cov, dt, delay)
+        W = np.zeros((bl.N, 2))
+        W[bl.slices["x"]], W[bl.slices["v"]] = Gam, np.eye(2)  # τ(t_k) the accelerometer sees includes d
+        return cls(law, M, E, U, Un, board.noise_cov, dt, delay, W)
 
     def modes(self) -> Modes:
         return modes(self.M, self.dt)
