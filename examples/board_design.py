@@ -27,8 +27,10 @@ acc_std_scale) and the model the firmware is designed on (``controller.design.sc
 M_b, M_w, I_x within the box). Its cost counts the loops that are unstable or slow (ρ > 0.998),
 tilt more than 16° under the pulse, or end more than 2 cm off; it prints every improvement as
 ``--set`` options. With ``--on-corners`` the search is on MuJoCo instead: a candidate the screen
-passes (every loop at ρ < 0.999) scores the listed corners of the 256-corner sweep that hold the
-pulse there (each corner run as ``python -m mip_mj.run`` runs the sweep's episode), two at a time.
+passes (every loop at ρ < 0.999, and within 2 cm 6 s after the pulse) is scored by the verdict's
+margins (each counted up to +0.1) on the listed corners of the 256-corner sweep (each corner run
+as ``python -m mip_mj.run`` runs the sweep's episode) and on the scenario files
+``--on-scenarios`` lists (``falsify``'s ``worst.yaml``: robots inside the box), two at a time.
 """
 
 from __future__ import annotations
@@ -156,36 +158,54 @@ def overrides(sc: scenario_mod.Scenario, th: np.ndarray) -> list[str]:
             f"controller.design={{scale: {{{scale}}}}}"]
 
 
-def holds(name: str, sets: list[str], corner: int, folder: Path) -> bool:
-    """Whether corner ``corner`` of the 256-corner sweep holds the pulse on MuJoCo."""
+def margin(name: str, sets: list[str], case: int | str, folder: Path) -> float:
+    """The verdict's margin of ``case`` on MuJoCo (≥ 0: it holds the pulse; −inf when the run
+    fails): a corner of the 256-corner sweep (its index), or a scenario file (a ``falsify`` run's
+    ``worst.yaml``) run with the candidate's ``sets``."""
     opts = [a for s in sets for a in ("--set", s)]
-    sweep = [sys.executable, "-m", "mip_mj.sweep", name, "--set", "sweep.method=corners", "-n", "256", *opts]
-    episode = folder / f"corner{corner}.yaml"
-    episode.write_text(subprocess.run([*sweep, "--write-scenario", str(corner)], capture_output=True,
-                                      text=True, check=True).stdout)
-    run = subprocess.run([sys.executable, "-m", "mip_mj.run", str(episode), "--no-mcap", "--no-rerun", "--json"],
-                         capture_output=True, text=True)
-    return run.returncode == 0
+    if isinstance(case, int):
+        sweep = [sys.executable, "-m", "mip_mj.sweep", name, "--set", "sweep.method=corners", "-n", "256", *opts]
+        episode = folder / f"corner{case}.yaml"
+        episode.write_text(subprocess.run([*sweep, "--write-scenario", str(case)], capture_output=True,
+                                          text=True, check=True).stdout)
+        opts = []  # written into the episode's scenario
+    else:
+        episode = Path(case)
+    run = subprocess.run([sys.executable, "-m", "mip_mj.run", str(episode), "--no-mcap", "--no-rerun", "--json",
+                          *opts], capture_output=True, text=True)
+    if run.returncode not in (0, 1):
+        return -np.inf
+    return float(json.loads(run.stdout)["margin"])
 
 
-def cost_of(name: str, sets: list[str], tilt_target: float, corners: list[int]) -> float:
-    """The screen's cost, or (``corners``) minus the corners holding on MuJoCo once the screen
-    finds every loop stable (inf when it does not)."""
+#: A case's margin counts up to this much (a case that holds counts as held, not as how far).
+MARGIN_CAP = 0.1
+
+
+def cost_of(name: str, sets: list[str], tilt_target: float, corners: list[int | str]) -> float:
+    """The screen's cost, or (``corners``) minus the sum of the cases' margins on MuJoCo (each at
+    most :data:`MARGIN_CAP`) once the screen finds every loop stable and back within 2 cm of
+    the start 6 s after the pulse (inf when it does not)."""
     found = screen(scenario_mod.load(name, sets))
     if not corners:
         return found.cost(tilt_target)
-    if (found.rho >= 0.999).any():
+    if (found.rho >= 0.999).any() or (found.offset > 0.02).any():
         return np.inf
     with tempfile.TemporaryDirectory() as tmp, ThreadPoolExecutor(2) as pool:
-        return -float(sum(pool.map(lambda c: holds(name, sets, c, Path(tmp)), corners)))
+        margins = list(pool.map(lambda c: margin(name, sets, c, Path(tmp)), corners))
+    print(f"  held {sum(m >= 0 for m in margins)}/{len(margins)}: " + " ".join(f"{m:+.2f}" for m in margins),
+          flush=True)
+    return -float(np.minimum(margins, MARGIN_CAP).sum())
 
 
 def search(name: str, sets: list[str], iterations: int, seed: int, tilt_target: float,
-           corners: list[int]) -> None:
+           corners: list[int | str], sigma: float | None = None) -> None:
     sc = scenario_mod.load(name, sets)
     best = vector(sc)
     cost = cost_of(name, sets, tilt_target, corners)
-    rng, sigma = np.random.default_rng(seed), 0.1 if corners else 0.3
+    rng = np.random.default_rng(seed)
+    if sigma is None:
+        sigma = 0.1 if corners else 0.3
     for it in range(iterations):
         cand = best + sigma * rng.standard_normal(best.size)
         try:
@@ -196,7 +216,7 @@ def search(name: str, sets: list[str], iterations: int, seed: int, tilt_target: 
             best, cost, sigma = cand, c, min(sigma * 1.2, 0.6)
             print(f"{it}: cost {cost:.2f}", json.dumps(overrides(sc, best)), flush=True)
         else:
-            sigma = max(sigma * 0.98, 0.05)
+            sigma = max(sigma * 0.98, min(sigma, 0.05))
     print(screen(scenario_mod.load(name, [*sets, *overrides(sc, best)])).line())
 
 
@@ -210,10 +230,15 @@ def main() -> None:
                    help="the pulse's predicted tilt the search counts as a failure above (default 16)")
     p.add_argument("--on-corners", default="", metavar="I,J,...",
                    help="search on MuJoCo: the corners (of the 256-corner sweep) to hold")
+    p.add_argument("--sigma", type=float, default=None,
+                   help="the search's first step, in log space (default 0.1 on MuJoCo, 0.3 on the screen)")
+    p.add_argument("--on-scenarios", default="", metavar="A.yaml,...",
+                   help="search on MuJoCo: scenario files to hold too (falsify's worst.yaml)")
     a = p.parse_args()
     if a.search:
-        corners = [int(c) for c in a.on_corners.split(",") if c]
-        search(a.scenario, a.set, a.search, a.seed, a.tilt_target, corners)
+        corners: list[int | str] = [int(c) for c in a.on_corners.split(",") if c]
+        corners += [f for f in a.on_scenarios.split(",") if f]
+        search(a.scenario, a.set, a.search, a.seed, a.tilt_target, corners, a.sigma)
     else:
         print(screen(scenario_mod.load(a.scenario, a.set)).line())
 

@@ -14,6 +14,7 @@ from mip_mj.robot.motor import (
     MotorParams,
     apply_dcmotor,
     current_command,
+    deliverable_torque,
     hinge_rates_matrix,
     wheel_torque_terms,
 )
@@ -135,6 +136,8 @@ def test_the_driver_delivers_the_command_while_the_supply_lasts():
         for T in np.linspace(-2.0, 2.0, 17):
             needed = motor.resistance * T / motor.torque_constant + motor.back_emf * w
             got = hinge_torque(model, data, current_command(T, motor, motor), w, motor_only=True)
+            # the board's model of its driver (what its estimator predicts with) is MuJoCo's
+            assert got == pytest.approx([deliverable_torque(T, w, motor)] * 2, rel=1e-9, abs=1e-12)
             if abs(needed) < motor.supply_voltage:
                 assert got == pytest.approx([T] * 2, abs=1e-12)
                 inside += 1

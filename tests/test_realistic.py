@@ -84,3 +84,37 @@ def test_a_timestep_too_long_for_the_dc_motors_is_bad_input(tmp_path):
                                       "sim.timestep=0.0005"])
     from mip_mj.cli.preflight import check_motor_step
     check_motor_step(ok)  # 0.5 ms is within the limit of the nominal wheel and motor (0.60 ms)
+
+
+#: Corner 37 of the realistic corner sweep (Table 1 × 0.75 or 1.25: light, tall, small wheels)
+#: with the weak motors it drew there (supply × 0.82, torque constant × 0.78): the 1 N·m pulse
+#: drives the wheels to where the supply, not the command, sets the torque.
+WEAK_MOTOR_CORNER = ["robot.randomize=null", "actuator.motor.randomize=null", "sweep=null", "sim.duration=8.0",
+                     "robot.scale={M_b: 0.75, M_w: 0.75, h: 1.25, R: 0.75, l: 0.75, I_x: 1.25, I_z: 0.75, "
+                     "I_a: 1.25}",
+                     "actuator.motor.mismatch={resistance: 0.84, torque_constant: 0.777, back_emf: 1.231, "
+                     "friction: 1.039, supply_voltage: 0.821}"]
+
+
+def test_the_disturbance_observer_fed_what_the_driver_delivers_does_not_wind_up():
+    """``sensors.observer_input: deliverable``: the board's estimator predicts with the torque its
+    driver can deliver at the wheel speeds it estimates. Fed the raw command (the default), the
+    observer takes the supply's shortfall for a disturbance: once the pulse is over its estimate
+    still grows past four times the pulse's 0.5 N·m per wheel, and this robot falls a second
+    later. Fed what is delivered, the estimate comes back within 0.8 N·m and the robot holds."""
+    sc = load("realistic", overrides=WEAK_MOTOR_CORNER)
+    pulse = sc.disturbances[0]
+
+    def estimate_after_the_pulse(traj):  # d̂ = the command less what the board sent on one period later
+        n, u_cmd, u = traj.n, traj.u_cmd, traj.u
+        d_hat, sent = u_cmd[: n - 2] - u[1: n - 1], u[1: n - 1]
+        window = (traj.t[: n - 2] >= pulse.start + pulse.duration) & (np.abs(sent) < sc.actuator.torque_limit).all(1)
+        return np.abs(d_hat[window]).max()
+
+    held = simulate(load("realistic", overrides=[*WEAK_MOTOR_CORNER, "sensors.observer_input=deliverable"]))
+    assert held.status == Status.OK and np.abs(held.state[: held.n, 4]).max() < 0.35
+    assert estimate_after_the_pulse(held) < 0.8
+    assert sc.sensors.observer_input == "command"
+    wound_up = simulate(sc)
+    assert wound_up.status == Status.FALLEN
+    assert estimate_after_the_pulse(wound_up) > 2.0

@@ -239,6 +239,15 @@ def current_command(torque: float, true: MotorParams, board: MotorParams) -> flo
     return torque * (true.torque_constant / board.torque_constant) / true.gear_ratio
 
 
+def deliverable_torque(torque: float, speed: float, motor: MotorParams) -> float:
+    """The part of a torque command ``torque`` (N·m at the hinge) that a driver at ±supply can
+    deliver at hinge rate ``speed`` (rad/s): clipped to Kt (±V − Ke ω)/R, the motor's
+    electromagnetic torque at the supply's limits (the gearbox friction is the model's own)."""
+    emf = motor.back_emf * speed
+    gain = motor.torque_constant / motor.resistance
+    return min(max(torque, gain * (-motor.supply_voltage - emf)), gain * (motor.supply_voltage - emf))
+
+
 def hinge_rates_matrix(params: MipParams) -> np.ndarray:
     """S (2×6): the wheel hinge rates relative to the chassis, [right, left] in rad/s, from the
     paper state [x, ẋ, ψ, ψ̇, φ, φ̇]: (ẋ ± l ψ̇)/R − φ̇ (rolling without slip)."""

@@ -180,11 +180,14 @@ class Sensors(_Strict):
     once per control period, with their noise, bias and quantization, and an estimator that
     gives the controller the six states. Absent: the controller sees the true state (plus
     ``sensor_noise``). ``parts`` overrides a part's numbers by field name (SI units);
-    ``estimator_params`` are the estimator's own."""
+    ``estimator_params`` are the estimator's own. ``observer_input``: the wheel torques the
+    estimator predicts with, the ``command`` or the part of it the driver can ``deliver`` at
+    the supply's limit and the estimated wheel speeds (:mod:`mip_mj.sim.board`)."""
 
     estimator: Literal["complementary", "kalman"] = "kalman"
     estimator_params: dict[str, float] = {}
     parts: dict[str, float] = {}
+    observer_input: Literal["command", "deliverable"] = "command"
 
 
 class SensorNoise(_Strict):

@@ -17,7 +17,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from mip_mj.robot.motor import MotorParams, current_command
+from mip_mj.robot.motor import MotorParams, current_command, deliverable_torque, hinge_rates_matrix
 from mip_mj.scenario import Scenario
 from mip_mj.scenario.board import board_motor, make_estimator, sensors_config
 from mip_mj.sim.sensors import SensorReader
@@ -34,7 +34,12 @@ class Board:
         self.estimator = make_estimator(scenario)
         self.firmware: MotorParams | None = board_motor(scenario)  # the datasheet's constants
         self.motor = motor  # the motors' own (the episode's draw): how a current becomes torque
-        self.w = np.zeros(2)  # the torque command applied in the period just ended, N·m
+        self.w = np.zeros(2)  # the wheel torques the estimator predicted with, last period, N·m
+        # observer_input: deliverable: the wheel hinge rates from the estimate (the firmware's
+        # model: its own R), what its driver's voltage limit depends on
+        deliverable = (self.estimator is not None and self.firmware is not None
+                       and scenario.sensors.observer_input == "deliverable")
+        self.hinge_rates = hinge_rates_matrix(self.estimator.params) if deliverable else None
         self.started = False
         self.y: np.ndarray | None = None  # the last reading (MEASUREMENT_NAMES)
 
@@ -63,10 +68,21 @@ class Board:
     def drive(self, T1: float, T2: float) -> tuple[float, float]:
         """The motors' controls for the torque commands (T1, T2) (N·m, limited and delayed):
         DC motors: the current commands (:func:`mip_mj.robot.motor.current_command`, in
-        MuJoCo's motor-shaft units); ideal: the torques themselves."""
+        MuJoCo's motor-shaft units); ideal: the torques themselves. The estimator predicts with
+        the commands, or (``sensors.observer_input: deliverable``, DC motors) with the part of
+        them the supply gives at the wheel speeds the board estimates
+        (:func:`mip_mj.robot.motor.deliverable_torque`, the firmware's constants). With the
+        commands, a driver at its voltage limit delivers a fraction of them and the disturbance
+        observer takes the rest for a disturbance: it winds up, and can let the robot fall when
+        the voltage returns."""
+        w = self.w
+        w[0], w[1] = T1, T2
+        if self.hinge_rates is not None:
+            rates = self.hinge_rates @ self.estimator.x_hat
+            w[0] = deliverable_torque(T1, float(rates[0]), self.firmware)
+            w[1] = deliverable_torque(T2, float(rates[1]), self.firmware)
         if self.estimator is not None:
-            self.estimator.predict(np.array((T1, T2)))
-        self.w[0], self.w[1] = T1, T2
+            self.estimator.predict(w)
         if self.motor is None:
             return T1, T2
         return current_command(T1, self.motor, self.firmware), current_command(T2, self.motor, self.firmware)
