@@ -100,7 +100,7 @@ def test_ctrl_c_keeps_what_was_evaluated(tmp_path, monkeypatch):
     monkeypatch.setattr(command, "run_local", interrupted_after_two)
     out = tmp_path / "i"
     assert falsify.main([SCENARIO, "--budget", "10", "--workers", "1", "--out", str(out), *SHORT]) == 130
-    # budget 10: the analysis' 2 points (10 // 4) finish, the Latin hypercube is stopped after 2
+    # budget 10: the analysis' 2 points (10 // 4) finish, the random corners are stopped after 2
     assert len(csv_rows(out / "evaluations.csv")) == 4
     assert json.loads((out / "search.json").read_text())["stopped"] == "interrupted"
     assert (out / "worst.yaml").exists()

@@ -16,8 +16,13 @@ its verdict fails or it is beyond a sweep bound.
 
 **Search.** (1) The analysis' worst points first: the corners of the box ranked by the
 sampled loop's stability robustness (:mod:`mip_mj.analysis.sampled_loop`, cheap: no episode), and the
-global interior search's least stable robot (:mod:`mip_mj.analysis.robust_margin`). (2) A Latin
-hypercube. (3) Generations of differential evolution (rand-to-best/1/bin) in which each
+global interior search's least stable robot (:mod:`mip_mj.analysis.robust_margin`). (2) Random
+corners of the whole space: every coordinate, the ``falsify.ranges`` too, at one end of its range,
+each end with probability ½. The analysis ranks only the parameter box's corners, with the
+ranges at their middle, and only by the small-signal loop; large-signal failures (torque and
+voltage limits, wheel slip) sit at the extremes too. On realistic.yaml's design, 7 of 64 random
+corners failed (4 falls) where 128 Latin hypercube points found none. (3) A Latin
+hypercube. (4) Generations of differential evolution (rand-to-best/1/bin) in which each
 generation works on one objective: its population is the archive's best points *under that
 objective* (every episode ever run serves every objective): three generations in four work
 on the objective closest to failing, the fourth on the next of the others in turn. The minimum over requirements
@@ -78,7 +83,8 @@ class Search:
     rows: list[dict[str, Any]] = field(default_factory=list)
     points: list[np.ndarray] = field(default_factory=list)
     factors: dict[int, dict[str, float]] = field(default_factory=dict)  # episode index → its factors
-    phases: dict[int, str] = field(default_factory=dict)  # episode index → "analysis" | "design" | objective
+    # episode index → its phase: "analysis", "corners", "design" or the objective it searched
+    phases: dict[int, str] = field(default_factory=dict)
     generations: int = 0
     stopped: str = "budget"
 
@@ -166,6 +172,7 @@ def search(sc: Scenario, space: Space, budget: int, seed: int, run_tasks: RunTas
         first = analysis_points(sc, space, k, seed) if k else []
         if first:
             evaluate(first, "analysis")
+        evaluate(list(np.where(rng.random((batch_size, space.dim)) < 0.5, -1.0, 1.0)), "corners")
         design = qmc.LatinHypercube(d=space.dim, seed=seed).random(batch_size)
         evaluate(list(EDGE * (2 * design - 1)), "design")
         turn = 0
