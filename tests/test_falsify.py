@@ -29,7 +29,7 @@ def test_falsify_writes_its_files_and_exit_code(searched):
     rc, out = searched
     rows = csv_rows(out / "evaluations.csv")
     record = json.loads((out / "search.json").read_text())
-    # 5 analysis points (a quarter of the budget), a Latin hypercube of 14 (10 dimensions + 4), 1 more
+    # 5 analysis points (a quarter of the budget), 14 random corners (10 dimensions + 4), 1 of the Latin hypercube
     assert [int(r["index"]) for r in rows] == list(range(20)) and record["evaluated"] == 20
     assert record["generations"] == 3 and record["stopped"] == "budget"
     failed = [r for r in rows if r["success"] == "False"]
@@ -37,6 +37,10 @@ def test_falsify_writes_its_files_and_exit_code(searched):
     nominal = load(SCENARIO).base_params()
     for r in rows:  # inside the box
         assert all(abs(float(r[k]) / getattr(nominal, k) - 1) <= 0.25 + 1e-12 for k in TABLE1)
+    # the random corners: every parameter at an end of the box, in both directions
+    ends = [[round(float(r[k]) / getattr(nominal, k) - 1, 12) for k in TABLE1] for r in rows[5:19]]
+    assert {v for e in ends for v in e} == {-0.25, 0.25}
+    assert all(len({e[j] for e in ends}) == 2 for j in range(len(TABLE1)))
     # the analysis' least stable corners come first, in the order of their stability robustness
     first = [float(r["robustness_stability"]) for r in rows[:5]]
     assert first == sorted(first) and first[0] <= min(float(r["robustness_stability"]) for r in rows)
