@@ -9,11 +9,22 @@ import numpy as np
 
 from mip_mj.controllers.estimators import ComplementaryFilter, Estimator, LinearForm
 from mip_mj.robot.linear import discretize, state_space
-from mip_mj.robot.measurement import ACC_X, ACC_Z, IMU_HEIGHT, SensorsConfig, linear_measurement, measurement_covariance
+from mip_mj.robot.measurement import (
+    ACC_X,
+    ACC_Z,
+    ENC_L,
+    ENC_R,
+    IMU_HEIGHT,
+    SensorsConfig,
+    linear_measurement,
+    measurement_covariance,
+)
 from mip_mj.robot.params import MipParams
 
 #: The accelerometer's rows of y (acc_x, acc_z), whose noise ``acc_std_scale`` scales.
 ACC_ROWS = np.ix_([ACC_X, ACC_Z], [ACC_X, ACC_Z])
+#: The encoders' rows of y, which the slip gate leaves out while a wheel slips.
+ENCODERS = [ENC_R, ENC_L]
 
 
 class SteadyKalman(Estimator):
@@ -44,19 +55,30 @@ class SteadyKalman(Estimator):
     gain is M = P Cᵀ (C P Cᵀ + R)⁻¹ (python-control's ``dlqe`` gives Φ M: the predictor
     form), and ``P_post`` = (I − M C) P is the covariance of x̂_k − x_k after ``correct``.
     Internal state ξ_k = the prediction x̂_{k|k−1}.
+
+    Slip gate (``slip_gate`` > 0, in standard deviations; off by default): a wheel that slips
+    turns its encoder without moving the robot, and the model above has no room for it. When an
+    encoder's innovation is beyond ``slip_gate`` times its steady-state standard deviation
+    (√ of C P Cᵀ + R's diagonal), the filter takes the wheels for slipping, for that period and
+    the next ``slip_hold`` seconds: it corrects with the gain of the other four measurements
+    (the IMU's, on the same P) and re-references the encoders on the corrected estimate (what
+    they read beyond it was slip), so that they rejoin without a jump. The linear form
+    (:meth:`linear_form`, the analysis) is the filter with the gate open, as it is without slip.
     """
 
     name: ClassVar[str] = "kalman"
 
     def __init__(self, dt: float, params: MipParams, config: SensorsConfig, torque_std: float = 0.075,
                  state_std: float = 1e-5, imu_height: float = IMU_HEIGHT, disturbance_std: float = 0.0,
-                 acc_std_scale: float = 1.0) -> None:
+                 acc_std_scale: float = 1.0, slip_gate: float = 0.0, slip_hold: float = 0.1) -> None:
         import scipy.linalg
 
         super().__init__(dt, params)
         if not (torque_std >= 0 and state_std > 0 and disturbance_std >= 0 and acc_std_scale > 0):
             raise ValueError(f"torque_std and disturbance_std must be >= 0, state_std and acc_std_scale > 0, got "
                              f"{torque_std}, {disturbance_std}, {state_std}, {acc_std_scale}")
+        if not (slip_gate >= 0 and slip_hold >= 0):
+            raise ValueError(f"slip_gate and slip_hold must be >= 0, got {slip_gate}, {slip_hold}")
         self.config = config
         self.torque_std, self.state_std, self.imu_height = float(torque_std), float(state_std), float(imu_height)
         self.disturbance_std = float(disturbance_std)
@@ -90,6 +112,12 @@ class SteadyKalman(Estimator):
         self.M_z = np.linalg.solve(S, self.C_z @ self.P_z).T  # S symmetric
         self.P, self.M = self.P_z[:6, :6], self.M_z[:6]
         self.P_post = ((np.eye(n) - self.M_z @ self.C_z) @ self.P_z)[:6, :6]
+        self.slip_gate, self.slip_hold = float(slip_gate), float(slip_hold)
+        self.innovation_std = np.sqrt(np.diag(S))  # the steady-state innovation's, per measurement
+        imu = [i for i in range(6) if i not in ENCODERS]
+        C_imu = self.C_z[imu]
+        self.M_imu = np.zeros_like(self.M_z)  # the gain of the IMU's rows alone (the encoders' columns zero)
+        self.M_imu[:, imu] = np.linalg.solve(C_imu @ self.P_z @ C_imu.T + self.R[np.ix_(imu, imu)], C_imu @ self.P_z).T
         self.disturbance = np.zeros(2)
         self._start(0.0)
 
@@ -97,11 +125,22 @@ class SteadyKalman(Estimator):
         self._xi = np.zeros(self.Phi_z.shape[0])
         self._xi[:6] = self.x_hat
         self.disturbance = np.zeros(2)
+        self.slipping_for = 0  # sample periods the slip gate stays shut (0: open)
+        self.slipped = 0  # periods it has been shut, over the episode
 
     def correct(self, y: np.ndarray, w: np.ndarray) -> np.ndarray:
         d = np.asarray(y, dtype=float) - self.offset
-        innovation = d - self.C_z @ self._xi - self.D @ np.asarray(w, dtype=float)
-        self._post = self._xi + self.M_z @ innovation
+        Dw = self.D @ np.asarray(w, dtype=float)
+        innovation = d - self.C_z @ self._xi - Dw
+        if self.slip_gate > 0 and np.any(np.abs(innovation[ENCODERS]) > self.slip_gate * self.innovation_std[ENCODERS]):
+            self.slipping_for = 1 + round(self.slip_hold / self.dt)
+        if self.slipping_for:
+            self.slipping_for -= 1
+            self.slipped += 1
+            self._post = self._xi + self.M_imu @ innovation
+            self.offset[ENCODERS] += (d - self.C_z @ self._post - Dw)[ENCODERS]  # the slip, off the encoders
+        else:
+            self._post = self._xi + self.M_z @ innovation
         self.x_hat = self._post[:6].copy()
         if self._post.shape[0] > 6:
             self.disturbance = self._post[6:].copy()

@@ -230,3 +230,44 @@ def test_acc_std_scale_makes_the_kalman_filter_lean_less_on_the_accelerometer():
     assert less.P_post[4, 4] > base.P_post[4, 4]
     with pytest.raises(ValueError, match="acc_std_scale"):
         SteadyKalman(DT, NOMINAL, CONFIG, acc_std_scale=0.0)
+
+
+def test_the_slip_gate_stays_open_on_its_model_and_keeps_the_position_through_a_wheel_slip():
+    """``slip_gate``: on the model it assumes (noise as in R, no slip) the gate never shuts, and the
+    estimate is the ungated filter's to the bit. When both wheels spin 20 rad/s faster than the
+    robot rolls for 0.2 s (4 rad of slip, R·4 = 0.26 m of false odometry), the ungated filter
+    keeps all of it as position error; the gated one shuts for the slip and ``slip_hold`` after
+    it, dead-reckons on the IMU and takes the slip off the encoders: half a second later its
+    error is 0.3 mm (measured)."""
+    from mip_mj.robot.measurement import ENC_L, ENC_R, measurement_covariance
+
+    kw = dict(disturbance_std=0.0014, acc_std_scale=3.6)
+    gated, plain = SteadyKalman(DT, NOMINAL, CONFIG, slip_gate=5.0, **kw), SteadyKalman(DT, NOMINAL, CONFIG, **kw)
+    K = dlqr(gated.Phi, gated.Gamma)
+    rng = np.random.default_rng(7)
+    Lq, Lr = np.linalg.cholesky(gated.Q), np.linalg.cholesky(measurement_covariance(CONFIG))
+    x = gated.reset(still_reading(0.02))
+    plain.reset(still_reading(0.02))
+    y0 = gated.offset.copy()  # what the sensors read at the start state, beyond C x
+    w, slip = np.zeros(2), 0.0
+    quiet, slipping, after = int(10.0 / DT), int(0.2 / DT), int(0.5 / DT)
+    errors = []
+    for k in range(quiet + slipping + after):
+        if quiet <= k < quiet + slipping:
+            slip += 20.0 * DT
+        y = gated.C @ x + gated.D @ w + y0 + Lr @ rng.standard_normal(6)
+        y[[ENC_R, ENC_L]] += slip
+        xh, xp = gated.correct(y, w), plain.correct(y, w)
+        if k < quiet:
+            assert np.array_equal(xh, xp)
+        errors.append((xh[0] - x[0], xp[0] - x[0]))
+        a = -K @ xh
+        gated.predict(a)
+        plain.predict(a)
+        x = gated.Phi @ x + gated.Gamma @ a + Lq @ rng.standard_normal(6)
+        w = a
+    assert slipping <= gated.slipped <= slipping + 1 + round(gated.slip_hold / DT) and plain.slipped == 0
+    gated_error, plain_error = np.abs(errors[-1])
+    assert gated_error < 0.005 and plain_error > 0.2
+    with pytest.raises(ValueError, match="slip_gate"):
+        SteadyKalman(DT, NOMINAL, CONFIG, slip_gate=-1.0)
