@@ -129,6 +129,8 @@ def screen(sc: scenario_mod.Scenario) -> Screening:
 
 NAMES = ("Q", "R", "Q_i", "torque_std", "state_std", "disturbance_std", "acc_std_scale", "design")
 DESIGNED = ("h", "R", "M_b", "M_w", "I_x")
+#: The filter's values the search varies (the others, the slip gate's, are kept as they are).
+SEARCHED_FILTER = ("torque_std", "state_std", "disturbance_std", "acc_std_scale")
 
 
 def vector(sc: scenario_mod.Scenario) -> np.ndarray:
@@ -151,8 +153,9 @@ def overrides(sc: scenario_mod.Scenario, th: np.ndarray) -> list[str]:
     params = f"Q: [{q}], R: {v[6]:.4g}"
     if sc.controller.name == "lqr_integral":
         params += f", Q_i: [{v[7]:.4g}, {v[8]:.4g}]"
+    kept = "".join(f", {k}: {x}" for k, x in sc.sensors.estimator_params.items() if k not in SEARCHED_FILTER)
     est = (f"torque_std: {v[9]:.4g}, state_std: {v[10]:.4g}, disturbance_std: {v[11]:.4g}, "
-           f"acc_std_scale: {v[12]:.4g}")
+           f"acc_std_scale: {v[12]:.4g}{kept}")
     scale = ", ".join(f"{n}: {x:.4g}" for n, x in zip(DESIGNED, d, strict=True))
     return [f"controller.params={{{params}}}", f"sensors.estimator_params={{{est}}}",
             f"controller.design={{scale: {{{scale}}}}}"]

@@ -14,8 +14,8 @@
 # firmware is designed on (controller.design: a point of the box, not Table 1) were found by the
 # random search of examples/board_design.py on the linear board loop of every corner at both ends
 # of the motors' +-25 % torque constant (512 loops + nominal: all stable, the pulse's predicted
-# tilt <= 11.2 deg, little position left), then by its search on MuJoCo's corners (--on-corners):
-# 253/256 corners hold the pulse (docs/robot-as-built.md).
+# tilt <= 11.2 deg, little position left), then by its search on MuJoCo's corners (--on-corners).
+# With the filter's slip gate (below) 256/256 corners hold the pulse (docs/robot-as-built.md).
 # One quadratic Lyapunov function for the whole box (controller.name=robust) does not exist for
 # this robot at this rate: its LMI is infeasible, and the run says so. Others:
 #   --set controller.name=h2smc | h2smc_discrete | lqr_delay ... (with controller.params={})
@@ -44,8 +44,12 @@ sensors:
   # (acc_std_scale 3.6), whose tilt coefficient a1 + h a2 - g is -0.87 m/s^2/rad at nominal and
   # changes sign across the box. The complementary filter (estimator: complementary, tau 1 s),
   # model-free, holds the box without the pulse but gives no disturbance estimate.
+  # slip_gate 5: an encoder reading 5 standard deviations off the filter's prediction is a wheel
+  # slipping (the pulse's start and end on the light robots); for it and 0.1 s after, the filter
+  # runs on the IMU and takes the slip off the encoders (controllers/kalman.py)
   estimator: kalman
-  estimator_params: {torque_std: 0.01438, state_std: 0.0001788, disturbance_std: 0.001361, acc_std_scale: 3.584}
+  estimator_params: {torque_std: 0.01438, state_std: 0.0001788, disturbance_std: 0.001361, acc_std_scale: 3.584,
+                     slip_gate: 5.0}
 disturbances:
   - {target: wheel_torque, shape: pulse, magnitude: 1.0, start: 4.5, duration: 1.0, split: [0.5, 0.5]}
 success:
@@ -57,9 +61,12 @@ falsify:
     disturbances.0.duration: [0.5, 1.0]
     disturbances.0.magnitude: [0.8, 1.0]
     initial.phi: [-0.02, 0.02]
+    # the motors' +-25 % box: a search that sets their constants draws none on top
     actuator.motor.mismatch.resistance: [0.75, 1.25]
     actuator.motor.mismatch.torque_constant: [0.75, 1.25]
     actuator.motor.mismatch.back_emf: [0.75, 1.25]
+    actuator.motor.mismatch.friction: [0.75, 1.25]
+    actuator.motor.mismatch.supply_voltage: [0.75, 1.25]
 sweep:
   method: uniform
   fraction: 0.25

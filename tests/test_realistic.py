@@ -118,3 +118,26 @@ def test_the_disturbance_observer_fed_what_the_driver_delivers_does_not_wind_up(
     wound_up = simulate(sc)
     assert wound_up.status == Status.FALLEN
     assert estimate_after_the_pulse(wound_up) > 2.0
+
+
+def test_a_search_that_sets_the_motors_constants_draws_none_on_top():
+    """falsify.ranges on ``actuator.motor.mismatch`` make the searched values the motors' constants
+    (the datasheet's × them): the episode's own ±25 % draw is off, so the ranges are the motors'
+    box. A corner-sweep episode (Table 1 factors only) still draws its motors."""
+    from mip_mj.falsify.search import space_of
+    from mip_mj.scenario.board import episode_motor
+    from mip_mj.sweep.designs import episode_scenario
+
+    sc = load("realistic")
+    space = space_of(sc)
+    searched = [key.rsplit(".", 1)[1] for key, _, _ in space.ranges if key.startswith("actuator.motor.mismatch.")]
+    assert sorted(searched) == sorted(MOTOR_PARAMS) and sc.actuator.motor.randomize is not None
+    corner = space.factors(np.ones(space.dim))  # every coordinate at its upper end
+    ep, _ = episode_scenario(sc, sc.sweep, sc.seed, corner)
+    assert ep.actuator.motor.randomize is None
+    motor = episode_motor(ep, sc.seed)
+    for name in MOTOR_PARAMS:
+        assert getattr(motor, name) == getattr(NOMINAL_MOTOR, name) * 1.25
+    drawn, _ = episode_scenario(sc, sc.sweep, sc.seed, {name: 1.25 for name in space.names})
+    assert drawn.actuator.motor.randomize is not None
+    assert episode_motor(drawn, sc.seed).torque_constant != NOMINAL_MOTOR.torque_constant

@@ -19,6 +19,8 @@ from mip_mj.scenario.draws import episode_params
 #: Per episode: the factors (×nominal) of the varied parameters, or None (``uniform``); a worst-case
 #: search's candidates also carry scenario values by their dotted ``--set`` keys (``initial.phi``).
 Factors = dict[str, float] | None
+#: A candidate that sets a key under this one searches the DC motors' constants itself.
+MOTOR_MISMATCH = "actuator.motor.mismatch."
 
 
 def episode_seeds(master: int, n: int) -> list[int]:
@@ -48,10 +50,16 @@ def design(sweep: Sweep, master: int, n: int) -> list[Factors]:
 def episode_scenario(sc: Scenario, sweep: Sweep, seed: int, factors: Factors) -> tuple[Scenario, MipParams]:
     """One sweep episode: its scenario and the parameter set it runs on. ``uniform``: the
     sweep's seeded ±fraction draw (as ``mip_mj.run --seed``); a design: its factors times the
-    scenario's own parameters. The controller is always designed on the scenario's nominal."""
+    scenario's own parameters. The controller is always designed on the scenario's nominal.
+    Factors that set the motors' ``mismatch`` (a worst-case search of ``falsify.ranges`` on
+    them) make those the motors' constants: their per-episode draw is off, so that a range is
+    the motors' box, not a spread on top of one fixed draw."""
     rnd = Randomize(fraction=sweep.fraction, names=sweep.names) if factors is None else None
     ep = sc.model_copy(update={"robot": sc.robot.model_copy(update={"randomize": rnd}), "seed": seed})
     values = {k: v for k, v in (factors or {}).items() if "." in k}
+    if any(k.startswith(MOTOR_MISMATCH) for k in values):
+        motor = ep.actuator.motor.model_copy(update={"randomize": None})
+        ep = ep.model_copy(update={"actuator": ep.actuator.model_copy(update={"motor": motor})})
     if values:
         ep = with_values(ep, values)
     scale = {k: v for k, v in factors.items() if "." not in k} if factors is not None else None
