@@ -101,8 +101,10 @@ def test_the_disturbance_observer_fed_what_the_driver_delivers_does_not_wind_up(
     driver can deliver at the wheel speeds it estimates. Fed the raw command (the default), the
     observer takes the supply's shortfall for a disturbance: once the pulse is over its estimate
     still grows past four times the pulse's 0.5 N·m per wheel, and this robot falls a second
-    later. Fed what is delivered, the estimate comes back within 0.8 N·m and the robot holds."""
-    sc = load("realistic", overrides=WEAK_MOTOR_CORNER)
+    later. Fed what is delivered, the estimate comes back within 0.8 N·m and the robot holds. Both
+    without the slip gate, which holds this corner too (the last run)."""
+    ungated = [*WEAK_MOTOR_CORNER, "sensors.estimator_params.slip_gate=0"]
+    sc = load("realistic", overrides=ungated)
     pulse = sc.disturbances[0]
 
     def estimate_after_the_pulse(traj):  # d̂ = the command less what the board sent on one period later
@@ -111,13 +113,15 @@ def test_the_disturbance_observer_fed_what_the_driver_delivers_does_not_wind_up(
         window = (traj.t[: n - 2] >= pulse.start + pulse.duration) & (np.abs(sent) < sc.actuator.torque_limit).all(1)
         return np.abs(d_hat[window]).max()
 
-    held = simulate(load("realistic", overrides=[*WEAK_MOTOR_CORNER, "sensors.observer_input=deliverable"]))
+    held = simulate(load("realistic", overrides=[*ungated, "sensors.observer_input=deliverable"]))
     assert held.status == Status.OK and np.abs(held.state[: held.n, 4]).max() < 0.35
     assert estimate_after_the_pulse(held) < 0.8
     assert sc.sensors.observer_input == "command"
     wound_up = simulate(sc)
     assert wound_up.status == Status.FALLEN
     assert estimate_after_the_pulse(wound_up) > 2.0
+    gated = simulate(load("realistic", overrides=WEAK_MOTOR_CORNER))  # the scenario's filter, its gate on
+    assert gated.status == Status.OK and np.abs(gated.state[: gated.n, 4]).max() < 0.35
 
 
 def test_a_search_that_sets_the_motors_constants_draws_none_on_top():
