@@ -244,7 +244,9 @@ class Sweep(_Strict):
 class Falsify(_Strict):
     """The worst-case search's space beyond the parameter box (mip_mj.falsify): scenario values,
     by their ``--set`` key (``disturbances.0.magnitude``, ``initial.phi``, ...), each searched
-    within the closed interval [lo, hi] stated here (SI units of the key)."""
+    within the closed interval [lo, hi] stated here (SI units of the key). A range under
+    ``actuator.motor.mismatch`` searches that motor constant itself: its episodes draw no motors
+    (:func:`mip_mj.sweep.designs.episode_scenario`)."""
 
     ranges: dict[str, tuple[float, float]] = {}
 
