@@ -20,7 +20,7 @@
 # this robot at this rate: its LMI is infeasible, and the run says so. Others:
 #   --set controller.name=h2smc | h2smc_discrete | lqr_delay ... (with controller.params={})
 name: realistic
-description: LQR with integral action and a disturbance observer on the robot as built - DC gear motors on 12 V, IMU and encoders into a Kalman filter, 200 Hz, one period of delay, +-25 % on Table 1 and the motors, 1 N m pulse at 4.5 s.
+description: LQR with integral action and a disturbance observer on the robot as built - DC gear motors on 12 V, IMU and encoders into a Kalman filter with a slip gate, 200 Hz, one period of delay, +-25 % on Table 1 and the motors, 1 N m pulse at 4.5 s.
 seed: 2025
 robot:
   randomize: {fraction: 0.25}   # for single runs with --seed; the sweep section sets the draw
