@@ -113,6 +113,7 @@ class SteadyKalman(Estimator):
         self.P, self.M = self.P_z[:6, :6], self.M_z[:6]
         self.P_post = ((np.eye(n) - self.M_z @ self.C_z) @ self.P_z)[:6, :6]
         self.slip_gate, self.slip_hold = float(slip_gate), float(slip_hold)
+        self._shut_periods = 1 + round(self.slip_hold / self.dt)  # this period and slip_hold after it
         self.innovation_std = np.sqrt(np.diag(S))  # the steady-state innovation's, per measurement
         imu = [i for i in range(6) if i not in ENCODERS]
         C_imu = self.C_z[imu]
@@ -133,7 +134,7 @@ class SteadyKalman(Estimator):
         Dw = self.D @ np.asarray(w, dtype=float)
         innovation = d - self.C_z @ self._xi - Dw
         if self.slip_gate > 0 and np.any(np.abs(innovation[ENCODERS]) > self.slip_gate * self.innovation_std[ENCODERS]):
-            self.slipping_for = 1 + round(self.slip_hold / self.dt)
+            self.slipping_for = self._shut_periods
         if self.slipping_for:
             self.slipping_for -= 1
             self.slipped += 1
