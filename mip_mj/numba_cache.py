@@ -8,6 +8,11 @@ running the old machine code. Those modules compile with :func:`cached_njit`, wh
 numba at this folder for their functions only (numba fixes a function's cache folder when it
 is decorated): a user's own ``@njit(cache=True)`` code keeps numba's default. The folder
 is under ``$NUMBA_CACHE_DIR`` when set, else ``~/.cache/mip_mj`` (or ``$XDG_CACHE_HOME/mip_mj``).
+
+A cached function loads without numba's registry refresh (:func:`load_overload`): that
+refresh imports and installs every implementation numba has (its NumPy, linalg, random,
+typed containers, ... and scipy.linalg for BLAS), 0.3–0.45 s once per process, which a
+cached load does not use; a compile still refreshes first (numba's compiler does so itself).
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numba
+from numba.core import caching
+from numba.core.runtime import rtsys
 
 #: The modules whose source the cached machine code is compiled from.
 SOURCES = ("mip_mj.sim.compiled_loop", "mip_mj.sim.step", "mip_mj.robot.plant_kernel", "mip_mj.sim.native",
@@ -62,3 +69,21 @@ def cached_njit(**options: Any) -> Callable[[Callable], Any]:
             numba.config.CACHE_DIR = previous
 
     return decorate
+
+
+_numba_load_overload = caching.Cache.load_overload
+
+
+def load_overload(cache: caching.Cache, sig: Any, target_context: Any) -> Any:
+    """numba's ``Cache.load_overload`` (a cached function's machine code loaded for ``sig``)
+    without its ``target_context.refresh()``: only numba's runtime (NRT), which loaded code
+    links against, is set up. numba's own load, refresh included, where that fails."""
+    try:
+        rtsys.initialize(target_context)
+        with cache._guard_against_spurious_io_errors():
+            return cache._load_overload(sig, target_context)
+    except Exception:
+        return _numba_load_overload(cache, sig, target_context)
+
+
+caching.Cache.load_overload = load_overload
