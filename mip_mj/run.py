@@ -19,6 +19,7 @@ from mip_mj.scenario.shipped import ListShipped
 # arguments are parsed: ``--help`` and ``--list`` load none of them (docs/performance.md).
 if TYPE_CHECKING:
     from mip_mj.controllers import Controller
+    from mip_mj.logs import log_process
     from mip_mj.logs.recording import Outputs
     from mip_mj.scenario import Scenario
 
@@ -78,9 +79,22 @@ def compared(records: list[dict], as_json_out: bool) -> int:
     return Exit.OK if all(r["success"] for r in records) else Exit.CRITERIA_FAILED
 
 
-@command
+@command(leave=True)  # every file written, the log writer joined: no interpreter shutdown to wait for
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> int:
     args = parse_args(argv, prog)
+    from mip_mj.logs import log_process
+
+    # the log writer forked now, to import rerun and the MCAP writer while this process imports
+    # the physics and the controllers (docs/performance.md); it ends if nothing is logged
+    writer = log_process.fork_writer() if not args.compare and not (args.no_mcap and args.no_rerun) else None
+    try:
+        return _run(args, writer)
+    finally:
+        if writer is not None:
+            writer.cancel()
+
+
+def _run(args: argparse.Namespace, writer: log_process.Writer | None) -> int:
     from mip_mj.logs.recording import run_logged
     from mip_mj.sim.trajectory import Status
     from mip_mj.verdict.summary import compare, text
@@ -92,7 +106,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> i
             raise UsageError(f"--compare {args.compare!r}: no controller named (e.g. --compare h2,h2smc)")
         return compared(compare(sc, names), args.json)
     try:
-        traj, outcome, record = run_logged(sc, outputs, controller=ctrl)
+        traj, outcome, record = run_logged(sc, outputs, controller=ctrl, writer=writer)
     except Exception as e:  # the episode itself ends with a status; this is the disk or the writers
         raise RunFailedError(f"cannot write logs in {outputs.folder}: {one_line(e)} (no unfinished file left)") from e
     record["analysis"] = analysis

@@ -73,17 +73,9 @@ def test_a_fresh_run_process_uses_the_writer():
 
 
 def test_the_writers_logs_are_the_in_process_sinks(tmp_path):
-    """Also the first run after an install (an empty compile cache), whose writer is forked when
-    the logs open, so that it compiles its layout while the run compiles its loop."""
+    """Also the first run after an install (an empty compile cache): its writer, forked ahead,
+    compiles the MCAP layout while the run compiles its loop."""
     first_run = {"NUMBA_CACHE_DIR": str(tmp_path / "empty_cache")}
-    code = ("from mip_mj.sim import compiled_loop; from mip_mj.scenario import load; "
-            "from mip_mj.sim.setup import make_controller; "
-            "print(compiled_loop.compiles_first(make_controller(load('disturbance')), False))")
-    for env, expected in ((first_run, "True"), ({}, "False")):  # this process compiled its loop already
-        if not env:
-            simulate(load("disturbance", ["sim.duration=0.1", "disturbances=[]"]))
-        probe = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, **env})
-        assert probe.stdout.strip() == expected, probe.stderr
     runs = (("writer", {}), ("in_process", {"MIP_MJ_LOGS_IN_PROCESS": "1"}), ("first_run", first_run))
     for name, extra in runs:
         r = subprocess.run([*RUN, "--set", "sim.duration=12", "--out", str(tmp_path / name)], capture_output=True,
@@ -198,3 +190,34 @@ def test_a_stop_while_the_logs_close_waits_until_every_file_is_written(tmp_path)
     assert _verifies(next(tmp_path.glob("*.rrd")))
     log = mcap_log.read(next(tmp_path.glob("*.mcap")))
     assert log.complete and log.metadata["result"]["status"] == "ok"  # the episode had ended
+
+
+AHEAD = textwrap.dedent("""
+    import os, sys, time
+    from mip_mj.logs import log_process
+    cancelled = log_process.fork_writer()
+    cancelled.cancel()  # while it imports: it ends at once
+    print(cancelled.proc.exitcode is not None)
+    left = log_process.fork_writer()  # never handed a job: it ends when this process does
+    print(left.proc.pid, flush=True)
+    os._exit(0)
+""")
+
+
+def test_a_writer_forked_ahead_ends_when_its_run_logs_nothing(tmp_path):
+    r = subprocess.run([sys.executable, "-c", AHEAD], capture_output=True, text=True, cwd=ROOT)
+    cancelled, pid = r.stdout.split()
+    assert r.returncode == 0 and cancelled == "True", r.stderr
+
+    def gone() -> bool:
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            return True
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"  # a zombie, reaped by init
+    _wait_for(gone)
+    # the command: bad input after the fork is still one line and exit 2, with nothing written
+    bad = subprocess.run([*RUN, "--set", "sim.duration=-1", "--out", str(tmp_path / "o")], capture_output=True,
+                         text=True)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+    assert not (tmp_path / "o").exists() or not list((tmp_path / "o").iterdir())

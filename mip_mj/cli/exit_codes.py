@@ -97,10 +97,15 @@ class _StdoutWhoseReaderMayLeave:
         return getattr(self._stream, name)
 
 
-def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
+def command(main: Callable[[list[str]], int] | None = None, *, leave: bool = False) -> Any:
     """Wrap ``main(argv) -> int``: strips ``--debug`` from argv, makes SIGTERM an interrupt,
     keeps MuJoCo from writing ``MUJOCO_LOG.TXT``, and maps BadInputError → 2, RunFailedError /
-    disk full / any other exception → 3, Ctrl-C / SIGTERM → 130, each as one line on stderr."""
+    disk full / any other exception → 3, Ctrl-C / SIGTERM → 130, each as one line on stderr.
+    ``@command(leave=True)``: run as a command, the process ends as soon as ``main`` returns,
+    its output flushed, without the interpreter's shutdown (≈0.1–0.15 s of a short run tearing
+    down numba, scipy and MuJoCo): for a command that has written and joined all it started."""
+    if main is None:
+        return functools.partial(command, leave=leave)
 
     @functools.wraps(main)
     def wrapped(argv: list[str] | None = None, prog: str | None = None) -> int:
@@ -133,7 +138,7 @@ def command(main: Callable[[list[str]], int]) -> Callable[..., int]:
                 sys.stdout = stdout
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
-        if code == Exit.INTERRUPTED and mip_mj.AS_COMMAND:
+        if (code == Exit.INTERRUPTED or leave) and mip_mj.AS_COMMAND:
             # CPython ends a process by SIGINT (status −2) whatever its exit code, once a Ctrl-C has
             # passed through some of its own code paths (seen during imports); 130 it is.
             _leave(int(code))

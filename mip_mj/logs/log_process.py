@@ -3,28 +3,34 @@ work — the MCAP chunks' lay-out, compression, CRCs and writes, the Rerun serie
 points and sends, Rerun's own encoder threads — shares the core the episode's loop runs on
 (README, "Performance").
 
-:class:`LogProcess` is a chunk sink in the run's process. With the first chunk it forks the
-writer — after the run has loaded its compiled loop (numba's machinery is inherited, not set
-up again), before the run's process has imported rerun (whose runtime threads a fork would
-not carry over) — which makes the log sinks (importing rerun itself) and opens them on the
-model and trajectory it inherited (0.3–0.5 s, while the run goes on). Each chunk is packed
-into one float64 block (the fields the sinks read, field by field) in memory shared with the writer
-(:class:`Ring`), and where it is sent through a pipe; the writer unpacks it and feeds its
-sinks, so the files hold what sinks in the run's process write (tested).
-:meth:`~LogProcess.close` sends the result and waits for the writer to close its sinks.
+The writer is forked ahead of its logs (:func:`fork_writer`): a command that will log a run
+forks it as soon as it has parsed its arguments, and the writer imports what its sinks need
+(rerun, 0.4 s; the MCAP writer and its compiled layout) while the run imports and sets up its
+own. :class:`LogProcess`, a chunk sink in the run's process, hands it its job when the logs
+open (:meth:`~LogProcess.open`; it forks one then when it was given none): the sinks to make
+(a picklable callable), the model, the trajectory's layout and a ring of chunk-sized slots in
+shared memory (:class:`Ring`, a memfd the writer maps). Each chunk is packed into one float64
+block (the fields the sinks read, field by field) in the next free slot, and where it is sent
+through a pipe; the writer unpacks it and feeds its sinks, so the files hold what sinks in the
+run's process write (tested). :meth:`~LogProcess.close` sends the result and waits for the
+writer to close its sinks. The run's process never imports rerun (a fork would not carry its
+runtime threads over).
 
-Faults: Ctrl-C reaches the run only (the writer ignores SIGINT; the run ends its episode and
-closes the logs as usual). :meth:`~LogProcess.abort` (the run failing) stops the writer with
-SIGTERM: its sinks drop their unfinished files. A writer that fails (a full disk) is the
-run's failure: its error is raised in the run's process at the next chunk or at ``close``.
+Faults: Ctrl-C reaches the run only (the writer ignores SIGINT from its fork on; the run ends
+its episode and closes the logs as usual). :meth:`~LogProcess.abort` (the run failing) stops the
+writer with SIGTERM: its sinks drop their unfinished files. A writer that fails (a full disk) is
+the run's failure: its error is raised in the run's process at the next chunk or at ``close``.
 When the run's process dies (SIGKILL), the writer sees the pipe close without a result: it
 writes every chunk it was handed, leaves the MCAP unfinished (``.part``, recoverable, as a
-killed run always left it) and finishes the Rerun recording.
+killed run always left it) and finishes the Rerun recording. A writer whose run ends without
+logs (bad input, nothing to log) sees its job's pipe close, and ends.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import importlib
 import json
 import mmap
 import multiprocessing
@@ -33,6 +39,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable
+from multiprocessing import reduction
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -52,7 +59,9 @@ STOP = (signal.SIGINT, signal.SIGTERM)
 READY_TIMEOUT_S = 60.0
 SLOTS = 16  # chunks in flight: the writer may fall 16 simulated seconds behind before the run waits
 CLOSE = b"close"  # the message that ends the logs (then the result, as JSON)
-#: Whether the run waits, at its first chunk, until the writer is ready (has imported rerun and
+#: What a writer imports as soon as it is forked, before its job comes: its sinks' modules.
+WARM = ("mip_mj.logs.mcap.writer", "mip_mj.logs.rerun")
+#: Whether the run waits, when its logs open, until the writer is ready (has imported rerun and
 #: opened the files, 0.3–0.5 s) before it goes on: off, the run simulates on while the writer
 #: starts (the ring holds 16 s); the bench turns it on, so that the writer's start is a fixed
 #: cost, the same in a long run and a short one, and times it (``last_start_s``, s).
@@ -113,104 +122,153 @@ def unpack(start: int, n: int, block: np.ndarray, template: Trajectory, columns:
 
 
 class Ring:
-    """:data:`SLOTS` chunk-sized slots of memory shared with the writer (anonymous and shared,
-    made before the fork): the run packs a chunk into the next free slot and sends the writer
-    only where it is; the writer gives the slot back once its sinks are done with it. The run
-    waits only when every slot is in flight (the writer :data:`SLOTS` seconds behind)."""
+    """:data:`SLOTS` chunk-sized slots of memory shared with the writer (a memfd the writer maps,
+    :attr:`fd`; anonymous without ``shared``): the run packs a chunk into the next free slot and
+    sends the writer only where it is; the writer gives the slot back once its sinks are done
+    with it. The run waits only when every slot is in flight (the writer :data:`SLOTS` seconds
+    behind)."""
 
-    def __init__(self, width: int, rows: int, slots: int = SLOTS) -> None:
+    def __init__(self, width: int, rows: int, slots: int = SLOTS, fd: int | None = None, shared: bool = False) -> None:
         self.width, self.rows, self.slots = width, rows, slots
-        self.mem = mmap.mmap(-1, slots * rows * width * 8)
+        size = slots * rows * width * 8
+        self.fd = os.memfd_create("mip-mj-log-ring") if shared and fd is None else fd
+        if self.fd is None:
+            self.mem = mmap.mmap(-1, size)
+            return
+        if fd is None:
+            os.ftruncate(self.fd, size)
+        self.mem = mmap.mmap(self.fd, size)
 
     def view(self, slot: int, n: int) -> np.ndarray:
         """The room of ``slot`` for a chunk of ``n`` samples (n × width values)."""
         return np.frombuffer(self.mem, np.float64, count=n * self.width, offset=slot * self.rows * self.width * 8)
 
 
-def _write(make_sinks: Callable[[], Any], model: mujoco.MjModel, traj: Trajectory, columns: dict[str, slice],
-           ring: Ring, chunks: Connection, run_end: Connection, freed: Connection, status: Connection) -> None:
-    """The writer process: the sinks ``make_sinks()`` fed with every chunk that arrives (packed as ``columns``)."""
-    run_end.close()  # only the run may hold its end open: its closing without a result is its death
+def _serve(warm: tuple[str, ...], job: Connection, chunks: Connection, run_ends: tuple[Connection, ...],
+           freed: Connection, status: Connection) -> None:
+    """The writer process: import ``warm``, wait for the job (:meth:`Writer.hand`), write its logs."""
+    for end in run_ends:  # only the run may hold its ends open: their closing is its end (or death)
+        end.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the run's to handle
     signal.signal(signal.SIGTERM, _stop)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP)
     try:
-        sinks = make_sinks()
+        for module in warm:  # one that fails fails again when the sinks are made, and is reported then
+            with contextlib.suppress(ImportError):
+                importlib.import_module(module)
         try:
-            sinks.open(model, traj)
-            status.send(("ready",))
-            while True:
-                try:
-                    head = chunks.recv_bytes()
-                    if head.startswith(CLOSE):
-                        sinks.close(json.loads(head[len(CLOSE):]))
-                        break
-                    start, n, slot = (int(v) for v in np.frombuffer(head, np.int64))
-                    block = ring.view(slot, n) if slot >= 0 else np.frombuffer(chunks.recv_bytes(), np.float64)
-                except (EOFError, OSError):  # the run died (mid-chunk, perhaps): keep what it handed on
-                    sinks.orphaned()
-                    break
-                sinks(unpack(start, n, block, traj, columns))
-                if slot >= 0:
-                    freed.send_bytes(b"")  # the slot is the run's again
-        except BaseException:
-            sinks.abort()
-            raise
+            make_sinks, model, traj, columns, rows = job.recv()
+            ring = Ring(width(columns), rows, fd=reduction.recv_handle(job))
+        except EOFError:  # the run ended without logs
+            os._exit(0)
+        _write(make_sinks, model, traj, columns, ring, chunks, freed, status)
     except BaseException as e:
         status.send((type(e).__name__, getattr(e, "errno", None), getattr(e, "strerror", None), str(e)))
         os._exit(1)  # no clean-up of what the run's process owns (its files, its buffers)
     os._exit(0)
 
 
-class LogProcess:
-    """A chunk sink that has the writer process write the logs (see the module docstring):
-    ``make_sinks()``, run in the writer, gives its sinks (an object with ``open``, a call per
-    chunk, ``close(result)``, ``abort`` and ``orphaned``); ``files``: the final paths they
-    write, whose ``.part`` files :meth:`abort` removes if the writer could not; ``estimate``:
-    the chunks carry ``measured`` too (:data:`ESTIMATE_FIELDS`), for logs that record it."""
+def _write(make_sinks: Callable[[], Any], model: mujoco.MjModel, traj: Trajectory, columns: dict[str, slice],
+           ring: Ring, chunks: Connection, freed: Connection, status: Connection) -> None:
+    """The sinks ``make_sinks()`` fed with every chunk that arrives (packed as ``columns``)."""
+    sinks = make_sinks()
+    try:
+        sinks.open(model, traj)
+        status.send(("ready",))
+        while True:
+            try:
+                head = chunks.recv_bytes()
+                if head.startswith(CLOSE):
+                    sinks.close(json.loads(head[len(CLOSE):]))
+                    break
+                start, n, slot = (int(v) for v in np.frombuffer(head, np.int64))
+                block = ring.view(slot, n) if slot >= 0 else np.frombuffer(chunks.recv_bytes(), np.float64)
+            except (EOFError, OSError):  # the run died (mid-chunk, perhaps): keep what it handed on
+                sinks.orphaned()
+                break
+            sinks(unpack(start, n, block, traj, columns))
+            if slot >= 0:
+                freed.send_bytes(b"")  # the slot is the run's again
+    except BaseException:
+        sinks.abort()
+        raise
 
-    def __init__(self, make_sinks: Callable[[], Any], files: list[Path], estimate: bool = False,
-                 fork_at_open: int = 0) -> None:
-        self.make_sinks, self.files, self.fork_at_open = make_sinks, files, fork_at_open
-        self.fields = ESTIMATE_FIELDS if estimate else FIELDS
-        self.proc: multiprocessing.process.BaseProcess | None = None
-        self.model: mujoco.MjModel | None = None
-        self.traj: Trajectory | None = None
 
-    def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
-        """Take the model and the trajectory's layout; the writer is forked with the first
-        chunk (:meth:`_start`), once the run has loaded its compiled loop: the writer inherits
-        numba's machinery then, where forked before it would set it up again itself (≈0.3 s).
-        With ``fork_at_open`` (the chunks' samples, > 0 where the run compiles its loop first:
-        an empty cache) it is forked here, its slots that size, so that it compiles its own code
-        (the MCAP layout, 1.6 s) while the run compiles the loop (2.5 s), not after."""
-        self.model, self.traj = model, traj
-        if self.fork_at_open:
-            self._start(self.fork_at_open)
+class Writer:
+    """A log writer process forked now (:func:`fork_writer`), importing :data:`WARM` while it
+    waits for its job: the run's ends of its pipes."""
 
-    def _start(self, rows: int) -> None:
-        """Fork the writer (it inherits the model and the trajectory's layout); wait until it is
-        ready only with :data:`wait_for_writer`."""
-        model, traj = self.model, self.traj
+    def __init__(self) -> None:
         ctx = multiprocessing.get_context("fork")
+        self.job, job = ctx.Pipe(duplex=True)  # a socket: the ring's file descriptor crosses it
         chunks, self.chunks = ctx.Pipe(duplex=False)
         self.freed, freed = ctx.Pipe(duplex=False)
         self.status, status = ctx.Pipe(duplex=False)
-        self.columns = columns_of(traj, self.fields)
-        self.ring = Ring(width(self.columns), rows)  # slots the size of the first chunk, as every full one is
-        self.sent = self.in_flight = 0
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, STOP)  # no Ctrl-C before the writer ignores it
         try:
-            self.proc = ctx.Process(target=_write, args=(self.make_sinks, model, traj, self.columns, self.ring, chunks,
-                                                         self.chunks, freed, status), daemon=True)
+            self.proc = ctx.Process(target=_serve, args=(WARM, job, chunks, (self.job, self.chunks), freed, status),
+                                    daemon=True)
             self.proc.start()
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
-        for end in (chunks, freed, status):
+        for end in (job, chunks, freed, status):
             end.close()
+        self.handed = False
+
+    def hand(self, make_sinks: Callable[[], Any], model: mujoco.MjModel, traj: Trajectory, columns: dict[str, slice],
+             ring: Ring) -> None:
+        """Give the writer its job: the sinks to make, what they open on, and the ring."""
+        self.job.send((make_sinks, model, traj, columns, ring.rows))
+        reduction.send_handle(self.job, ring.fd, self.proc.pid)
+        self.handed = True
+
+    def cancel(self) -> None:
+        """The run ends without logs: a writer not handed a job ends (its pipe closes)."""
+        if not self.handed:
+            self.job.close()
+            self.proc.terminate()  # it may still be importing
+            self.proc.join()
+
+
+def fork_writer() -> Writer | None:
+    """A log writer forked now, to import its sinks' modules while the run sets up; None where
+    none can run (:func:`available`). Hand it to :class:`LogProcess`, or :meth:`~Writer.cancel` it."""
+    return Writer() if available() else None
+
+
+class LogProcess:
+    """A chunk sink that has the writer process write the logs (see the module docstring):
+    ``make_sinks()``, picklable and run in the writer, gives its sinks (an object with ``open``, a
+    call per chunk, ``close(result)``, ``abort`` and ``orphaned``); ``files``: the final paths they
+    write, whose ``.part`` files :meth:`abort` removes if the writer could not; ``estimate``: the
+    chunks carry ``measured`` too (:data:`ESTIMATE_FIELDS`), for logs that record it; ``rows``: the
+    samples of a full chunk (a slot's size); ``writer``: one forked ahead (:func:`fork_writer`),
+    else one is forked when the logs open."""
+
+    def __init__(self, make_sinks: Callable[[], Any], files: list[Path], estimate: bool = False, rows: int = 1,
+                 writer: Writer | None = None) -> None:
+        self.make_sinks, self.files, self.rows, self.writer = make_sinks, files, rows, writer
+        self.fields = ESTIMATE_FIELDS if estimate else FIELDS
+        self.proc: multiprocessing.process.BaseProcess | None = None
+
+    def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
+        """Hand the writer (forked now when none was given) its job; wait until it is ready only
+        with :data:`wait_for_writer`."""
+        waited = time.perf_counter()
+        writer = self.writer or Writer()
+        self.proc, self.chunks, self.freed, self.status = writer.proc, writer.chunks, writer.freed, writer.status
+        self.columns = columns_of(traj, self.fields)
+        self.ring = Ring(width(self.columns), self.rows, shared=True)
+        self.sent = self.in_flight = 0
+        try:  # the trajectory's layout, no rows (an unstreamed episode's are allocated whole)
+            writer.hand(self.make_sinks, model, traj.piece(0, 0), self.columns, self.ring)
+        except (BrokenPipeError, EOFError):  # the writer has ended (stopped while it imported)
+            self.proc.join()
+            self._raise()
+        finally:
+            os.close(self.ring.fd)
         if not wait_for_writer:  # the run goes on while the writer starts; the ring holds its first seconds
             return
-        waited = time.perf_counter()
         if not self.status.poll(READY_TIMEOUT_S):
             self.abort()
             raise RuntimeError("the log writer process did not start")
@@ -222,8 +280,6 @@ class LogProcess:
 
     def __call__(self, chunk: Trajectory) -> None:
         """Hand the chunk to the writer (a writer that has failed fails the run here)."""
-        if self.proc is None:
-            self._start(chunk.n)
         if self.proc.exitcode is not None:
             self._raise()
         ring, n = self.ring, chunk.n
@@ -246,8 +302,8 @@ class LogProcess:
     def close(self, result: dict[str, Any]) -> None:
         """End the logs with ``result`` (the MCAP's last metadata) and wait until the writer
         has closed them (every file linked into place)."""
-        if self.proc is None:  # no chunk (a sink always gets one; this is the empty case)
-            self._start(1)
+        if self.proc is None:
+            raise RuntimeError("the logs were closed before they opened")
         try:
             self.chunks.send_bytes(CLOSE + json.dumps(result).encode())
         except BrokenPipeError:  # it has ended already: its exit code and error say why
@@ -259,7 +315,9 @@ class LogProcess:
 
     def abort(self) -> None:
         """Stop the writer; its sinks drop their unfinished files (removed here if it could not)."""
-        if self.proc is None:
+        if self.proc is None:  # the logs never opened
+            if self.writer is not None:
+                self.writer.cancel()
             return
         if self.proc.exitcode is None:
             self.proc.terminate()

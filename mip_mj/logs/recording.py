@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import mujoco
 
@@ -16,14 +15,12 @@ import mip_mj
 from mip_mj.analysis.stability import law_of
 from mip_mj.controllers import Controller, effective_params
 from mip_mj.logs import log_process, npz
-from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs.files import release, unique_stem, write_atomic
+from mip_mj.logs.sinks import SinkSpec
 from mip_mj.robot.params import MipParams
 from mip_mj.scenario import Scenario
-from mip_mj.scenario.board import has_board
 from mip_mj.scenario.draws import episode_params
 from mip_mj.scenario.windows import disturbance_windows
-from mip_mj.sim import compiled_loop
 from mip_mj.sim.loop import chunk_samples, simulate
 from mip_mj.sim.setup import make_controller
 from mip_mj.sim.stops import raise_stops, stops_deferred
@@ -49,7 +46,8 @@ class Outputs:
 
 
 def run_logged(sc: Scenario, outputs: Outputs, params: MipParams | None = None,
-               controller: Controller | None = None) -> tuple[Trajectory, Outcome, dict]:
+               controller: Controller | None = None,
+               writer: log_process.Writer | None = None) -> tuple[Trajectory, Outcome, dict]:
     """Run one episode with its log files, as ``python -m mip_mj.run`` does.
 
     The MCAP and the .rrd are streamed while it runs (by a writer process where one can be
@@ -67,6 +65,9 @@ def run_logged(sc: Scenario, outputs: Outputs, params: MipParams | None = None,
         A given parameter set; the scenario's draw when None.
     controller : Controller, optional
         One already built from the scenario; built here when None.
+    writer : log_process.Writer, optional
+        A log writer forked ahead (:func:`mip_mj.logs.log_process.fork_writer`), given its job
+        here, or cancelled when nothing is logged; one is forked when the logs open when None.
 
     Returns
     -------
@@ -83,7 +84,7 @@ def run_logged(sc: Scenario, outputs: Outputs, params: MipParams | None = None,
                 + ((".rrd",) if outputs.rerun else ()))
     stem = unique_stem(out_dir, sc.name, sc.seed, suffixes)
     try:
-        return _write(sc, {s: stem.with_name(stem.name + s) for s in suffixes}, params, controller)
+        return _write(sc, {s: stem.with_name(stem.name + s) for s in suffixes}, params, controller, writer)
     finally:
         release(stem)
 
@@ -95,53 +96,11 @@ def estimated(sc: Scenario) -> bool:
     return any(sc.sensor_noise.std.values()) or getattr(sc, "sensors", None) is not None
 
 
-class Logs:
-    """An episode's log sinks, the MCAP and the Rerun recording (either may be absent), fed
-    alike: opened with the model, each chunk to each, closed or aborted together."""
-
-    def __init__(self, mcap: mcap_log.McapSink | None, rrd: Any = None) -> None:
-        self.mcap, self.rrd = mcap, rrd
-        self.sinks = [s for s in (mcap, rrd) if s is not None]
-
-    def open(self, model: mujoco.MjModel, traj: Trajectory) -> None:
-        for s in self.sinks:
-            s.open(model, traj)
-
-    def __call__(self, chunk: Trajectory) -> None:
-        for s in self.sinks:
-            s(chunk)
-
-    def close(self, result: dict[str, Any]) -> None:
-        """Finish both files (``result``: the MCAP's last metadata record) and move them into place."""
-        if self.mcap is not None:
-            self.mcap.close(result)
-        if self.rrd is not None:
-            self.rrd.close()
-
-    def orphaned(self) -> None:
-        """The run's process died (a log writer process goes on): the MCAP stays the unfinished,
-        recoverable ``.part`` a killed run leaves, every chunk flushed; the recording is finished."""
-        if self.rrd is not None:
-            self.rrd.close()
-
-    def abort(self) -> None:
-        """Abort every sink, even when one of them raises (the first error is raised after)."""
-        errors = []
-        for s in self.sinks:
-            try:
-                s.abort()
-            except BaseException as e:
-                errors.append(e)
-        if errors:
-            raise errors[0]
-
-
-def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
-           controller: Controller | None) -> tuple[Trajectory, Outcome, dict]:
+def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None, controller: Controller | None,
+           writer: log_process.Writer | None) -> tuple[Trajectory, Outcome, dict]:
     """The episode into ``files`` (suffix → path). Ctrl-C ends the episode (status
     ``interrupted``) and the logs of what ran are still written; any error while writing
     removes the unfinished files and is raised."""
-    pose_every = max(1, round(sc.logging.pose_period / sc.sim.control_period))
     controller = make_controller(sc) if controller is None else controller
     params = episode_params(sc, sc.seed) if params is None else params
     meta = {"scenario": sc.model_dump(mode="json"), "params": params.as_dict(),
@@ -149,26 +108,16 @@ def _write(sc: Scenario, files: dict[str, Path], params: MipParams | None,
             "run": {"seed": sc.seed, "mip_mj": mip_mj.__version__, "mujoco": mujoco.__version__,
                     "source": sc.source}}
     estimate = estimated(sc)
-    mcap = (mcap_log.McapSink(files[".mcap"], meta, bool(sc.disturbances), pose_every,
-                              compression=sc.logging.mcap_compression, with_estimate=estimate)
-            if ".mcap" in files else None)
-    windows = disturbance_windows(sc.disturbances, sc.sim.duration)
-
-    def make_logs() -> Logs:
-        rrd = None
-        if ".rrd" in files:
-            from mip_mj.logs.rerun import RerunSink  # here: in a log writer, after its fork
-
-            rrd = RerunSink(files[".rrd"], pose_every, windows, estimate=estimate)
-        return Logs(mcap, rrd)
-
-    logged = [f for suffix, f in files.items() if suffix in (".mcap", ".rrd")]
+    logged = {suffix: f for suffix, f in files.items() if suffix in (".mcap", ".rrd")}
+    spec = SinkSpec(logged, meta, max(1, round(sc.logging.pose_period / sc.sim.control_period)),
+                    bool(sc.disturbances), sc.logging.mcap_compression, estimate,
+                    tuple(disturbance_windows(sc.disturbances, sc.sim.duration)))
     logs = None
-    if logged:  # written by a second process, off the loop's core, where it can run
-        # an empty cache: the writer forked at once, to compile while the run compiles its loop
-        early = chunk_samples(sc) if compiled_loop.compiles_first(controller, has_board(sc)) else 0
-        logs = (log_process.LogProcess(make_logs, logged, estimate, fork_at_open=early) if log_process.available()
-                else make_logs())
+    if not logged and writer is not None:
+        writer.cancel()
+    elif logged:  # written by a second process, off the loop's core, where it can run
+        logs = (log_process.LogProcess(spec, list(logged.values()), estimate, chunk_samples(sc), writer)
+                if writer is not None or log_process.available() else spec())
     try:
         traj = simulate(sc, params, sink=logs,  # the loop holds Ctrl-C off while it hands a chunk on
                         on_model=logs.open if logs else None, controller=controller,

@@ -7,9 +7,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from mip_mj.scenario.schema import Disturbance
+if TYPE_CHECKING:  # the schema is imported where windows are made: a log writer reads Window only
+    from mip_mj.scenario.schema import Disturbance
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,8 @@ UNITS = {"wheel_torque": "N·m", "body_torque": "N·m", "body_force": "N"}
 def disturbance_windows(disturbances: Iterable[Disturbance | dict[str, Any]], duration: float) -> list[Window]:
     """The windows of a scenario's disturbances (records, or their JSON dicts from a log's
     metadata), each ended as :meth:`Disturbance.lasts` says, within the episode's ``duration`` (s)."""
+    from mip_mj.scenario.schema import Disturbance
+
     out = []
     for d in disturbances:
         d = Disturbance.model_validate(d) if isinstance(d, dict) else d

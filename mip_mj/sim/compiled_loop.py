@@ -167,28 +167,12 @@ def disturbance_table(ep: LoopEpisode, k0: int, k1: int,
     return np.array(steps, dtype=np.int64), np.array(values, dtype=float).reshape(len(steps), 8)
 
 
-def _may_run(ctrl: Controller, board: bool) -> bool:
-    """Whether a run of ``ctrl`` may take the compiled loop, as far as its controller and robot
-    say: a built-in law (a kernel), no board, and ``MIP_MJ_PYTHON_LOOP`` unset."""
-    return ctrl.kernel() is not None and not board and os.environ.get(PYTHON_LOOP_ENV, "") in ("", "0")
-
-
-def compiles_first(ctrl: Controller, board: bool) -> bool:
-    """Whether a run of ``ctrl`` (on a robot with a board, or not) will compile the loop first:
-    it may run on it (:func:`plan`, but for the episode's disturbances) and numba's cache has no
-    machine code of it yet (its index file is missing: the first run after an install)."""
-    if not _may_run(ctrl, board):
-        return False
-    try:
-        return not os.path.exists(run_chunk._cache._cache_file._index_path)
-    except AttributeError:  # numba's private layout moved: take the cache as warm (as before)
-        return False
-
-
 def plan(ep: LoopEpisode, ctrl: Controller) -> Plan | None:
     """The compiled loop's inputs for this episode, or None when it must run in Python (a
     Python controller, a robot with a board or DC motors: :mod:`mip_mj.sim.board`)."""
-    if not _may_run(ctrl, getattr(ep, "board", None) is not None) or not tabulable(ep) or not native.available():
+    board = getattr(ep, "board", None) is not None
+    python_loop = os.environ.get(PYTHON_LOOP_ENV, "") not in ("", "0")
+    if ctrl.kernel() is None or board or python_loop or not tabulable(ep) or not native.available():
         return None
     return Plan(ctrl.kernel(), AppliedForces.of(ep.model) if ep.dist else None)  # no disturbance: no table
 

@@ -32,7 +32,12 @@ simulated second), flushed to the OS before the call returns, under a temporary 
 leaves ``.<name>.part-<pid>``; :func:`read` and :func:`iter_pieces` recover every finished chunk.
 """
 
-from mip_mj.logs.mcap.reader import McapLog, iter_pieces, pose_every, read, trajectory
-from mip_mj.logs.mcap.writer import McapSink, frames
+from mip_mj import lazy_exports
+
+# Each name is imported from its module when first used: a log writer imports the writer only.
+__getattr__, __dir__ = lazy_exports(__name__, {
+    "reader": ("McapLog", "iter_pieces", "pose_every", "read", "trajectory"),
+    "writer": ("McapSink", "frames"),
+})
 
 __all__ = ["McapLog", "McapSink", "frames", "iter_pieces", "pose_every", "read", "trajectory"]
