@@ -17,7 +17,7 @@ LAYERS = (
     ("robot",),
     ("controllers",),
     ("scenario",),
-    ("analysis", "sim", "plotting"),
+    ("analysis", "sim", "plotting", "figure_process"),
     ("verdict",),
     ("logs",),
     ("cli", "gym"),

@@ -8,9 +8,9 @@ from conftest import ROBUSTNESS as SCENARIO
 from conftest import csv_rows
 
 from mip_mj import falsify, run
-from mip_mj.falsify import command
 from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import load
+from mip_mj.sweep.pool import LocalPool, run_pool
 
 #: 5 s episodes (the pulse from 3.0-4.0 s for 0.5-1 s); the position is still away when they end.
 SHORT = ["--set", "sim.duration=5.0", "--set", "success.max_final_position_error=null",
@@ -93,15 +93,15 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
 
 
 def test_ctrl_c_keeps_what_was_evaluated(tmp_path, monkeypatch):
-    real = command.run_local
+    real = LocalPool.run
 
-    def interrupted_after_two(sc, tasks, workers, timeout):
-        for i, row in enumerate(real(sc, tasks, 1, timeout)):
+    def interrupted_after_two(pool, tasks, timeout):
+        for i, row in enumerate(real(pool, tasks, timeout)):
             if i == 2:
                 raise KeyboardInterrupt
             yield row
 
-    monkeypatch.setattr(command, "run_local", interrupted_after_two)
+    monkeypatch.setattr(LocalPool, "run", interrupted_after_two)
     out = tmp_path / "i"
     assert falsify.main([SCENARIO, "--budget", "10", "--workers", "1", "--out", str(out), *SHORT]) == 130
     # budget 10: the analysis' 2 points (10 // 4) finish, the random corners are stopped after 2
@@ -131,3 +131,24 @@ def test_the_sweep_thresholds_are_failures_for_the_search_as_for_the_sweep(tmp_p
                                "--set", "sweep.max_p95_abs_phi_deg=4.0", "--no-analysis")
     assert rc == 1 and record["closest_by_objective"]["sweep_tilt"]["value"] < 0
     assert record["worst"]["success"]  # every requirement of the episode holds: the threshold alone fails it
+
+
+def test_one_set_of_workers_serves_every_generation_and_a_left_run_forks_new_ones():
+    sc = load(SCENARIO, ["sim.duration=2.0", "disturbances.0.start=1.0"])
+    tasks = [(i, sc.seed, {"M_b": 1.0 + 0.05 * i}) for i in range(6)]
+    expected = sorted(run_pool(sc, tasks, 2, 60.0), key=lambda r: r["index"])
+    with LocalPool(sc, 2) as pool:
+        first = sorted(pool.run(tasks[:3], 60.0), key=lambda r: r["index"])
+        pids = [w.proc.pid for w in pool.pool.workers]
+        second = sorted(pool.run(tasks[3:], 60.0), key=lambda r: r["index"])
+        assert [w.proc.pid for w in pool.pool.workers] == pids  # the same processes
+        left = pool.run(tasks, 60.0)
+        next(left)
+        left.close()  # left before its last row (a Ctrl-C): those workers are killed
+        assert pool.pool is None
+        again = sorted(pool.run(tasks[:3], 60.0), key=lambda r: r["index"])
+    assert pool.pool is None
+    strip = ("wall_s",)
+    same = [{k: v for k, v in r.items() if k not in strip} for r in first + second]
+    assert same == [{k: v for k, v in r.items() if k not in strip} for r in expected]
+    assert [{k: v for k, v in r.items() if k not in strip} for r in again] == same[:3]

@@ -140,3 +140,37 @@ def test_the_search_legend_covers_no_point(tmp_path, kept_figures):
     fig.canvas.draw()
     legend = ax.get_legend().get_window_extent()
     assert legend.y1 <= ax.get_window_extent().y0  # below the axes, where no point is
+
+
+FIGURE_PROCESS = """
+import os, threading, time
+from mip_mj.figure_process import FigureProcess
+
+def where():
+    return os.getpid()
+
+def full():
+    raise OSError(28, "No space left on device", "convergence.png")
+
+f = FigureProcess()
+print(f.draw(where) != os.getpid())  # drawn by the process forked ahead
+try:
+    f.draw(full)
+except OSError as e:
+    print(e.errno, e.filename)
+t = time.perf_counter()
+f.close()
+print(f.proc.exitcode == 0 and time.perf_counter() - t < 5)  # its pipe closing ends it
+threading.Thread(target=time.sleep, args=(30,), daemon=True).start()
+g = FigureProcess()  # a thread running: no fork, drawn here
+print(g.proc is None and g.draw(where) == os.getpid())
+"""
+
+
+def test_a_figure_process_draws_ahead_and_hands_back_its_errors():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", FIGURE_PROCESS], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[:4] == ["True", "28 convergence.png", "True", "True"], r.stdout + r.stderr

@@ -78,6 +78,17 @@ def test_corner_and_latin_hypercube_designs():
     assert lhs == sweep.design(Sweep(method="lhs", names=names, fraction=0.25), 3, 10)
 
 
+def test_the_latin_hypercube_is_scipys():
+    from scipy.stats import qmc
+
+    from mip_mj.sweep.designs import latin_hypercube
+
+    if not isinstance(qmc.LatinHypercube(d=1, seed=0).rng, np.random.Generator):
+        pytest.skip("this scipy seeds its LatinHypercube with a RandomState (before scipy's SPEC 7 seeding)")
+    for n, d, seed in ((16, 4, 2025), (100, 7, 0), (1, 1, 5), (192, 9, 123456)):
+        assert np.array_equal(latin_hypercube(n, d, seed), qmc.LatinHypercube(d=d, seed=seed).random(n))
+
+
 def test_resume_continues_and_refuses_a_foreign_folder(serial, tmp_path):
     out = tmp_path / "r"
     out.mkdir()

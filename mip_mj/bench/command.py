@@ -34,6 +34,7 @@ import numpy as np
 from mip_mj import controllers
 from mip_mj.bench.gym_step import env_step_1khz, env_step_line
 from mip_mj.bench.replay import replay as replay_physics
+from mip_mj.bench.search import search_line, search_vs_sweep
 from mip_mj.bench.startup import startup, startup_lines
 from mip_mj.bench.sweep import sweep_1000, sweep_costs, sweep_lines
 from mip_mj.bench.timing import BareStep, best_of, cpu_name, figure, first_run_s, paired
@@ -145,6 +146,7 @@ def measure(quick: bool = False, sweep_1000_episodes: bool = False) -> dict[str,
     if sweep_1000_episodes:
         res["sweep"]["sweep_1000"] = sweep_1000()
     res["startup"] = startup(repeat=3 if quick else 7)  # the main command warm among them
+    res["search_vs_sweep"] = search_vs_sweep(48 if quick else 192, repeat=1 if quick else 3)
     from mip_mj.gym.throughput import throughput  # robot-steps/s: the batched env, Sync/Async, bare physics
 
     res["gym_vector_steps_per_s"] = throughput(16, 100 if quick else 300,
@@ -205,6 +207,7 @@ def table(r: dict[str, Any]) -> str:
               f"process: {r['command_first_run_s']:.2f} s (warm: the start-up line below)",
               f"linear model, H2-SMC, 10 s at 1 kHz: {r['linear_10s_episode_s']:.3f} s"]
     lines += startup_lines(r["startup"])
+    lines.append(search_line(r["search_vs_sweep"]))
     g = r["gym_vector_steps_per_s"]
     lines.append(env_step_line(r["gym_env_step_1khz"]))
     lines.append("Gymnasium, 16 robots at 100 Hz, robot-steps/s: " + ", ".join(f"{k} {v:,.0f}" for k, v in g.items())

@@ -19,9 +19,12 @@ import time
 FLOOR = [sys.executable, "-c", "import mujoco, numpy, scipy.linalg, numba"]
 
 
-def _wall_s(cmd: list[str], env: dict[str, str] | None = None) -> float:
+def wall_s(cmd: list[str], env: dict[str, str] | None = None, ok: tuple[int, ...] = (0,)) -> float:
+    """Whole-process wall time of ``cmd``, s (an exit code outside ``ok`` raises)."""
     t = time.perf_counter()
-    subprocess.run(cmd, env=env, check=True, capture_output=True)
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if proc.returncode not in ok:
+        raise RuntimeError(f"{' '.join(cmd)} exited {proc.returncode}: {proc.stderr[-500:]}")
     return time.perf_counter() - t
 
 
@@ -36,10 +39,10 @@ def startup(repeat: int = 5) -> dict[str, float]:
              "main_command_without_logs_s": ([*main, "--no-mcap", "--no-rerun"], None)}
     times: dict[str, list[float]] = {k: [] for k in cases}
     try:
-        _wall_s(main)  # the numba cache and the OS's file cache warm, once
+        wall_s(main)  # the numba cache and the OS's file cache warm, once
         for _ in range(repeat):
             for k, (cmd, env) in cases.items():
-                times[k].append(_wall_s(cmd, env))
+                times[k].append(wall_s(cmd, env))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
     out = {k: statistics.median(v) for k, v in times.items()}

@@ -23,10 +23,13 @@ from mip_mj import scenario as scenario_mod
 from mip_mj.cli import options, preflight
 from mip_mj.cli.exit_codes import Exit, command
 from mip_mj.errors import UsageError
+from mip_mj.falsify.objectives import Space
 from mip_mj.falsify.outputs import write_outputs
 from mip_mj.falsify.search import Search, search, space_of
+from mip_mj.figure_process import FigureProcess
 from mip_mj.robot.params import TABLE1
-from mip_mj.sweep.executors import run_local, run_ray
+from mip_mj.sweep.executors import run_ray
+from mip_mj.sweep.pool import LocalPool
 from mip_mj.sweep.progress import Progress
 from mip_mj.sweep.task import preload
 
@@ -101,24 +104,35 @@ def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.falsify") 
         raise UsageError(f"{out} already holds a search; choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     preflight.announce(sc, ctrl)  # the input is good: what the analysis expects of it
+    figures = FigureProcess()  # imports matplotlib while the search runs
+    try:
+        return _search(args, sc, space, seed, timeout, out, figures)
+    finally:
+        figures.close()
 
-    def run_tasks(tasks):
-        if args.executor == "ray":
-            return run_ray(sc, tasks, args.ray_address, timeout)
-        return run_local(sc, tasks, args.workers, timeout)
 
+def _search(args: argparse.Namespace, sc: scenario_mod.Scenario, space: Space, seed: int, timeout: float,
+            out: Path, figures: FigureProcess) -> int:
+    """The search of ``main``, its files and its summary; its exit code."""
     if args.executor == "local":
-        preload(sc)  # each generation's pool forks from here: the compiled loop loaded once, not per worker
+        preload(sc)  # the workers fork from here: the compiled loop loaded once, not per worker
     progress = Progress(args.budget, 0)
     started = time.perf_counter()
-    try:
-        result = search(sc, space, args.budget, seed, run_tasks, on_row=lambda _: progress.update(),
-                        stop_at_failure=args.stop_at_failure, use_analysis=not args.no_analysis)
-    finally:
-        progress.close()
+    # one set of local workers for every generation (each generation's tasks wait for the last's rows)
+    with LocalPool(sc, args.workers) as pool:
+        def run_tasks(tasks):
+            if args.executor == "ray":
+                return run_ray(sc, tasks, args.ray_address, timeout)
+            return pool.run(tasks, timeout)
+
+        try:
+            result = search(sc, space, args.budget, seed, run_tasks, on_row=lambda _: progress.update(),
+                            stop_at_failure=args.stop_at_failure, use_analysis=not args.no_analysis)
+        finally:
+            progress.close()
     wall = time.perf_counter() - started
     workers = "ray" if args.executor == "ray" else str(args.workers)
-    files = write_outputs(sc, result, out, wall, workers)
+    files = write_outputs(sc, result, out, wall, workers, figures)
     print(summary_text(result, files, wall))
     if result.stopped == "interrupted":
         print(f"interrupted: {len(result.rows)}/{args.budget} episodes kept in {out}", file=sys.stderr)

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from mip_mj.falsify.search import Search, failed
+from mip_mj.figure_process import FigureProcess
 from mip_mj.plotting import pyplot, save
 from mip_mj.robot.params import TABLE1
 from mip_mj.scenario import Scenario, Sweep
@@ -69,13 +70,15 @@ def record(sc: Scenario, result: Search, wall_s: float, workers: str) -> dict[st
     }
 
 
-def write_outputs(sc: Scenario, result: Search, out: Path, wall_s: float, workers: str) -> list[Path]:
-    """Every file of the search into ``out``; returns their paths."""
+def write_outputs(sc: Scenario, result: Search, out: Path, wall_s: float, workers: str,
+                  figures: FigureProcess | None = None) -> list[Path]:
+    """Every file of the search into ``out`` (the figure by ``figures`` when given); returns their paths."""
     files = [out / "evaluations.csv"]
     write_csv(files[0], sorted(result.rows, key=lambda r: r["index"]))
     if result.rows:
-        files.append(convergence_figure(result, out / "convergence.png",
-                                        f"{sc.name}: worst-case search, ±{100 * result.space.fraction:g} %"))
+        title = f"{sc.name}: worst-case search, ±{100 * result.space.fraction:g} %"
+        args = (result, out / "convergence.png", title)
+        files.append(figures.draw(convergence_figure, *args) if figures else convergence_figure(*args))
     path = worst_scenario(sc, result, out)
     if path is not None:
         files.append(path)

@@ -40,7 +40,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.stats import qmc
 
 from mip_mj.analysis import sampled_loop as sampled
 from mip_mj.analysis.robust_margin import Scaled
@@ -49,6 +48,7 @@ from mip_mj.cli.preflight import design
 from mip_mj.errors import BudgetSpentError
 from mip_mj.falsify.objectives import Space, failed, objective, objectives, space_of
 from mip_mj.scenario import Scenario
+from mip_mj.sweep.designs import latin_hypercube
 from mip_mj.sweep.statistics import margin
 from mip_mj.sweep.task import Task
 
@@ -173,8 +173,8 @@ def search(sc: Scenario, space: Space, budget: int, seed: int, run_tasks: RunTas
         if first:
             evaluate(first, "analysis")
         evaluate(list(np.where(rng.random((batch_size, space.dim)) < 0.5, -1.0, 1.0)), "corners")
-        design = qmc.LatinHypercube(d=space.dim, seed=seed).random(batch_size)
-        evaluate(list(EDGE * (2 * design - 1)), "design")
+        hypercube = latin_hypercube(batch_size, space.dim, seed)
+        evaluate(list(EDGE * (2 * hypercube - 1)), "design")
         turn = 0
         while True:
             goal = _next_goal(sc, result, goals, turn)

@@ -28,6 +28,20 @@ def episode_seeds(master: int, n: int) -> list[int]:
     return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(master).spawn(n)]
 
 
+def latin_hypercube(n: int, d: int, seed: int) -> np.ndarray:
+    """``n`` points of a scrambled Latin hypercube in [0, 1)^d: in every dimension one point in
+    each of the n strata [j/n, (j+1)/n). The points of ``scipy.stats.qmc.LatinHypercube(d=d,
+    seed=seed).random(n)`` (its base algorithm on ``numpy.random.default_rng(seed)``, as scipy
+    1.17 seeds it; tested against it), without scipy.stats' 0.4–0.7 s import, and the same
+    whatever scipy's version (older ones seeded a RandomState)."""
+    rng = np.random.default_rng(seed)
+    offsets = rng.uniform(size=(n, d))
+    strata = np.tile(np.arange(1, n + 1), (d, 1))
+    for row in strata:
+        rng.shuffle(row)
+    return (strata.T - offsets) / n
+
+
 def design(sweep: Sweep, master: int, n: int) -> list[Factors]:
     """Per episode: the factors (×nominal) of the varied parameters, or None for
     ``uniform``, whose draw is the episode's own seeded randomization."""
@@ -41,9 +55,7 @@ def design(sweep: Sweep, master: int, n: int) -> list[Factors]:
             corners = [corners[i] for i in sorted(pick)]
         rows = [corners[i % len(corners)] for i in range(n)]  # n > 2^k repeats them, with new seeds
     else:  # Latin hypercube on [-1, 1]^k
-        from scipy.stats import qmc  # here: scipy.stats costs 0.4–0.7 s to import, and only this method needs it
-
-        rows = (2 * qmc.LatinHypercube(d=k, seed=master).random(n) - 1).tolist()
+        rows = (2 * latin_hypercube(n, k, master) - 1).tolist()
     return [{name: 1.0 + f * v for name, v in zip(sweep.names, row, strict=True)} for row in rows]
 
 

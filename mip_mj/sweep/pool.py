@@ -117,29 +117,64 @@ class _Queue:
         self.waiting.extend(reversed(tasks))
 
 
+class LocalPool:
+    """Local worker processes kept from one batch of tasks to the next (:meth:`run`): a search
+    whose next tasks depend on the last ones' rows (``falsify``) forks them once, not once per
+    generation. Closed (every worker killed) at the end of a ``with`` block."""
+
+    def __init__(self, sc: Scenario, workers: int) -> None:
+        self.sc, self.size, self.pool = sc, max(1, workers), None
+
+    def __enter__(self) -> LocalPool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.pool is not None:
+            self.pool.close()
+            self.pool = None
+
+    def run(self, tasks: list[Task], timeout: float) -> Iterator[dict[str, Any]]:
+        """The tasks' rows, as :func:`run_pool` gives them. Left before its last row (Ctrl-C),
+        the workers are killed: the next call forks new ones."""
+        if self.pool is None:
+            self.pool = _Pool(self.sc, self.size)
+        done = False
+        try:
+            yield from _run(self.sc, tasks, self.pool, timeout)
+            done = True
+        finally:
+            if not done:
+                self.__exit__()
+
+
 def run_pool(sc: Scenario, tasks: list[Task], workers: int, timeout: float) -> Iterator[dict[str, Any]]:
     """The tasks' rows from ``workers`` processes, as they finish; every task gives one row.
     Each worker gets a batch of episodes at a time (:func:`mip_mj.sweep.task.run_episodes`);
     the timeout runs per episode, from when it starts running."""
-    queue = _Queue(tasks)
     pool = _Pool(sc, max(1, min(workers, len(tasks))))
     try:
-        while queue or any(w.tasks for w in pool.workers):
-            for i, w in enumerate(pool.workers):
-                if not w.tasks and queue:
-                    if not w.proc.is_alive():  # it died after its last row
-                        pool.replace(w)
-                        w = pool.workers[i]
-                    w.tasks, w.running, w.started = queue.batch(len(pool.workers)), False, time.monotonic()
-                    w.conn.send(w.tasks)
-            busy = [w for w in pool.workers if w.tasks]
-            now = time.monotonic()
-            left = min(w.started + timeout - now for w in busy)
-            ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=max(0.0, left)))
-            for w in busy:
-                yield from _rows(sc, w, ready, timeout, queue, pool)
+        yield from _run(sc, tasks, pool, timeout)
     finally:
         pool.close()
+
+
+def _run(sc: Scenario, tasks: list[Task], pool: _Pool, timeout: float) -> Iterator[dict[str, Any]]:
+    """:func:`run_pool`'s rows, from ``pool``'s workers."""
+    queue = _Queue(tasks)
+    while queue or any(w.tasks for w in pool.workers):
+        for i, w in enumerate(pool.workers):
+            if not w.tasks and queue:
+                if not w.proc.is_alive():  # it died after its last row
+                    pool.replace(w)
+                    w = pool.workers[i]
+                w.tasks, w.running, w.started = queue.batch(len(pool.workers)), False, time.monotonic()
+                w.conn.send(w.tasks)
+        busy = [w for w in pool.workers if w.tasks]
+        now = time.monotonic()
+        left = min(w.started + timeout - now for w in busy)
+        ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy], timeout=max(0.0, left)))
+        for w in busy:
+            yield from _rows(sc, w, ready, timeout, queue, pool)
 
 
 def _rows(sc: Scenario, w: _Worker, ready: set, timeout: float, queue: _Queue,
