@@ -9,6 +9,7 @@ same load."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import statistics
 import subprocess
@@ -32,16 +33,18 @@ def startup(repeat: int = 5) -> dict[str, float]:
     """Median whole-process wall times (s) of the floor, ``run --help`` and the main command
     (with and without its logs), and each command's ratio to the floor."""
     folder = tempfile.mkdtemp(prefix="mip-bench-startup-")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = os.path.join(folder, "bytecode")
     run = [sys.executable, "-m", "mip_mj.run"]
     main = [*run, "disturbance", "--out", folder]
-    cases = {"import_floor_s": (FLOOR, None), "run_help_s": ([*run, "--help"], None),
-             "main_command_s": (main, None),
-             "main_command_without_logs_s": ([*main, "--no-mcap", "--no-rerun"], None)}
+    cases = {"import_floor_s": FLOOR, "run_help_s": [*run, "--help"], "main_command_s": main,
+             "main_command_without_logs_s": [*main, "--no-mcap", "--no-rerun"]}
     times: dict[str, list[float]] = {k: [] for k in cases}
     try:
-        wall_s(main)  # the numba cache and the OS's file cache warm, once
+        for cmd in cases.values():  # the numba cache, the bytecode and the OS's file cache warm, once
+            wall_s(cmd, env)
         for _ in range(repeat):
-            for k, (cmd, env) in cases.items():
+            for k, cmd in cases.items():
                 times[k].append(wall_s(cmd, env))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
