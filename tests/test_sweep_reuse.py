@@ -86,7 +86,7 @@ def test_a_batch_of_episodes_set_up_together_holds_one_mjdata_each_and_gives_eac
 
 
 def test_a_worker_forked_after_preload_inherits_the_compiled_loop_loaded():
-    """falsify forks a pool per generation: after task.preload the parent holds the compiled loop
+    """falsify forks its workers after task.preload: the parent holds the compiled loop
     loaded, so a forked worker runs its episode without loading it again (no new signature)."""
     import subprocess
     import sys

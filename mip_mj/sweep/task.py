@@ -148,9 +148,9 @@ def run_episode(sc: Scenario, index: int, seed: int, factors: Factors) -> dict[s
 
 def preload(sc: Scenario) -> None:
     """Run one episode of ``sc`` here and drop its row, so that worker processes forked from this
-    one afterwards inherit the compiled loop loaded (numba's machinery and the cached kernels,
-    0.4–0.5 s of each fresh process): for a command that starts a pool per generation
-    (``falsify``), which otherwise pays that in every worker of every generation."""
+    one afterwards inherit the compiled loop loaded (``falsify``, whose own process runs no
+    episode: its workers' loads were 0.4–0.5 s each before a cached load skipped numba's
+    registries, :func:`mip_mj.numba_cache.load_overload`, and are ≈0.05 s now)."""
     run_episode(sc, 0, sc.seed, None)
 
 
