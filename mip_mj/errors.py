@@ -50,3 +50,20 @@ def one_line(e: BaseException) -> str:
     """An exception as one line: its message, or its type when it has none."""
     text = " ".join(str(e).split())
     return text or type(e).__name__
+
+
+def described(e: BaseException) -> tuple[str, int | None, str | None, str | None, str]:
+    """An exception as a second process sends it back (picklable): its type's name, errno,
+    strerror, filename and text."""
+    return (type(e).__name__, getattr(e, "errno", None), getattr(e, "strerror", None), getattr(e, "filename", None),
+            str(e))
+
+
+def rebuilt(description: tuple[str, int | None, str | None, str | None, str], what: str) -> Exception:
+    """The exception :func:`described` describes, to raise where it was sent: an OSError keeps
+    its errno (a full disk is one); another is a RuntimeError naming ``what`` raised it."""
+    name, errno, strerror, filename, text = description
+    if errno is not None:
+        return OSError(errno, strerror, filename)
+    return RuntimeError(f"{what}: {name}: {text}")
+

@@ -15,6 +15,8 @@ from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import Any
 
+from mip_mj.errors import described, rebuilt
+
 #: How long closing waits for the process to end after its last figure, s.
 CLOSE_TIMEOUT_S = 10.0
 
@@ -35,8 +37,7 @@ def _serve(conn: Connection, commands_end: Connection) -> None:
         try:
             conn.send(("value", fn(*args)))
         except Exception as e:
-            conn.send(("error", (type(e).__name__, getattr(e, "errno", None), getattr(e, "strerror", None),
-                                 getattr(e, "filename", None), str(e))))
+            conn.send(("error", described(e)))
 
 
 class FigureProcess:
@@ -65,10 +66,7 @@ class FigureProcess:
             raise RuntimeError(f"the figure process ended without a word (exit code {self.proc.exitcode})") from None
         if kind == "value":
             return value
-        name, errno, strerror, filename, text = value
-        if errno is not None:
-            raise OSError(errno, strerror, filename)
-        raise RuntimeError(f"figure: {name}: {text}")
+        raise rebuilt(value, "figure")
 
     def close(self) -> None:
         """End the process (it may still be importing)."""

@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from mip_mj.errors import described, rebuilt
 from mip_mj.logs import log_process
 from mip_mj.logs.recording import Outputs, run_logged
 from mip_mj.scenario import Scenario, Sweep
@@ -75,10 +76,7 @@ class Background:
             return payload
         if kind == "interrupted":
             raise KeyboardInterrupt
-        name, errno, strerror, filename, text = payload
-        if errno is not None:
-            raise OSError(errno, strerror, filename)
-        raise RuntimeError(f"worst-episode logs: {name}: {text}")
+        raise rebuilt(payload, "worst-episode logs")
 
     def close(self) -> None:
         """Wait for it to end (a Ctrl-C reaches it too, and it ends its episode's logs), then stop it."""
@@ -96,8 +94,7 @@ def _log_worst_here(conn: Any, args: tuple) -> None:
     except KeyboardInterrupt:
         conn.send(("interrupted", None))
     except BaseException as e:
-        conn.send(("error", (type(e).__name__, getattr(e, "errno", None), getattr(e, "strerror", None),
-                             getattr(e, "filename", None), str(e))))
+        conn.send(("error", described(e)))
     os._exit(0)
 
 
