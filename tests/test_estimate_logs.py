@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 from rerun.chunk import RrdReader
 
 from mip_mj import replay
-from mip_mj.logs import log_process
+from mip_mj.logs import chunk_ring
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.logs.foxglove_scene import LAYOUT
 from mip_mj.logs.recording import estimated
@@ -141,11 +141,11 @@ def test_the_writer_gets_measured_only_when_the_logs_record_it():
     chunks = []
     simulate(load("disturbance", SETS + NOISE), sink=lambda c: chunks.append(copy.deepcopy(c)), stream=True)
     chunk, widths = chunks[0], []
-    for fields, measured in ((log_process.ESTIMATE_FIELDS, chunk.measured), (log_process.FIELDS, chunk.state)):
-        columns = log_process.columns_of(chunk, fields)
-        block = log_process.pack(chunk, columns)
+    for fields, measured in ((chunk_ring.ESTIMATE_FIELDS, chunk.measured), (chunk_ring.FIELDS, chunk.state)):
+        columns = chunk_ring.columns_of(chunk, fields)
+        block = chunk_ring.pack(chunk, columns)
         widths.append(len(block) // chunk.n)
-        piece = log_process.unpack(chunk.start, chunk.n, block, chunk, columns)
+        piece = chunk_ring.unpack(chunk.start, chunk.n, block, chunk, columns)
         assert np.array_equal(piece.measured, measured[:chunk.n]) and np.array_equal(piece.state, chunk.state)
     assert not np.array_equal(chunk.measured, chunk.state) and widths[0] == widths[1] + 6  # 6 values a sample more
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mip_mj.logs import log_process
+from mip_mj.logs import chunk_ring
 from mip_mj.logs import mcap as mcap_log
 from mip_mj.scenario import load
 from mip_mj.sim.loop import simulate
@@ -49,15 +49,15 @@ def test_a_chunk_crosses_the_pipe_exactly():
     sc = load("disturbance", ["sim.duration=2.5", "disturbances.0.start=1", "sensor_noise.std={phi: 0.001}"])
     simulate(sc, sink=lambda c: chunks.append(copy.deepcopy(c)), stream=True)
     template = chunks[0]
-    columns = log_process.columns_of(template)
-    ring = log_process.Ring(columns["qpos"].stop, 1000, slots=2)
+    columns = chunk_ring.columns_of(template)
+    ring = chunk_ring.Ring(columns["qpos"].stop, 1000, slots=2)
     for i, chunk in enumerate(chunks):  # 1000, 1000 and the last 501 samples; through the pipe and a slot
-        piped = np.frombuffer(log_process.pack(chunk, columns).tobytes(), np.float64)
-        slotted = log_process.pack(chunk, columns, ring.view(i % 2, chunk.n))
+        piped = np.frombuffer(chunk_ring.pack(chunk, columns).tobytes(), np.float64)
+        slotted = chunk_ring.pack(chunk, columns, ring.view(i % 2, chunk.n))
         for block in (piped, slotted):
-            piece = log_process.unpack(chunk.start, chunk.n, block, template, columns)
+            piece = chunk_ring.unpack(chunk.start, chunk.n, block, template, columns)
             assert (piece.n, piece.start, piece.signal_names) == (chunk.n, chunk.start, chunk.signal_names)
-            for f in log_process.FIELDS:
+            for f in chunk_ring.FIELDS:
                 assert np.array_equal(getattr(piece, f), getattr(chunk, f)[:chunk.n]), f
     assert [c.start for c in chunks] == [0, 1000, 2000]
 

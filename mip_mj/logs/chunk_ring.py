@@ -56,19 +56,16 @@ def unpack(start: int, n: int, block: np.ndarray, template: Trajectory, columns:
 
 
 class Ring:
-    """:data:`SLOTS` chunk-sized slots of memory shared with the writer (a memfd the writer maps,
-    :attr:`fd`; anonymous without ``shared``): the run packs a chunk into the next free slot and
-    sends the writer only where it is; the writer gives the slot back once its sinks are done
-    with it. The run waits only when every slot is in flight (the writer :data:`SLOTS` seconds
-    behind)."""
+    """:data:`SLOTS` chunk-sized slots of memory shared with the writer: a memfd, made here
+    (:attr:`fd`, for the run to hand on and close) or given (the writer's, mapped): the run
+    packs a chunk into the next free slot and sends the writer only where it is; the writer
+    gives the slot back once its sinks are done with it. The run waits only when every slot
+    is in flight (the writer :data:`SLOTS` seconds behind)."""
 
-    def __init__(self, width: int, rows: int, slots: int = SLOTS, fd: int | None = None, shared: bool = False) -> None:
+    def __init__(self, width: int, rows: int, slots: int = SLOTS, fd: int | None = None) -> None:
         self.width, self.rows, self.slots = width, rows, slots
         size = slots * rows * width * 8
-        self.fd = os.memfd_create("mip-mj-log-ring") if shared and fd is None else fd
-        if self.fd is None:
-            self.mem = mmap.mmap(-1, size)
-            return
+        self.fd = os.memfd_create("mip-mj-log-ring") if fd is None else fd
         if fd is None:
             os.ftruncate(self.fd, size)
         self.mem = mmap.mmap(self.fd, size)

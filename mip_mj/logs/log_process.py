@@ -5,10 +5,10 @@ points and sends, Rerun's own encoder threads — shares the core the episode's 
 
 The writer is forked ahead of its logs (:func:`fork_writer`): a command that will log a run
 forks it as soon as it has parsed its arguments, and the writer imports what its sinks need
-(rerun, 0.4 s; the MCAP writer and its compiled layout) while the run imports and sets up its
-own. :class:`LogProcess`, a chunk sink in the run's process, hands it its job when the logs
-open (:meth:`~LogProcess.open`; it forks one then when it was given none): the sinks to make
-(a picklable callable), the model, the trajectory's layout and a ring of chunk-sized slots in
+(rerun and the MCAP writer, ≈0.55 s) while the run imports and sets up its own.
+:class:`LogProcess`, a chunk sink in the run's process, hands it its job when the logs open
+(:meth:`~LogProcess.open`; it forks one then when it was given none): the sinks to make (a
+picklable callable), the model, the trajectory's layout and a ring of chunk-sized slots in
 shared memory (:class:`Ring`, a memfd the writer maps). Each chunk is packed into one float64
 block (the fields the sinks read, field by field) in the next free slot, and where it is sent
 through a pipe; the writer unpacks it and feeds its sinks, so the files hold what sinks in the
@@ -48,9 +48,6 @@ import numpy as np
 from mip_mj.errors import StoppedError
 from mip_mj.logs.chunk_ring import ESTIMATE_FIELDS, FIELDS, Ring, columns_of, pack, unpack, width
 from mip_mj.sim.trajectory import Trajectory
-
-__all__ = ["ESTIMATE_FIELDS", "FIELDS", "LogProcess", "Ring", "Writer", "available", "columns_of", "fork_writer",
-           "pack", "unpack", "width"]
 
 STOP = (signal.SIGINT, signal.SIGTERM)
 READY_TIMEOUT_S = 60.0
@@ -98,6 +95,7 @@ def _serve(warm: tuple[str, ...], job: Connection, chunks: Connection, run_ends:
         try:
             make_sinks, model, traj, columns, rows = job.recv()
             ring = Ring(width(columns), rows, fd=reduction.recv_handle(job))
+            os.close(ring.fd)  # mapped: the memory stays
         except EOFError:  # the run ended without logs
             os._exit(0)
         _write(make_sinks, model, traj, columns, ring, chunks, freed, status)
@@ -197,7 +195,7 @@ class LogProcess:
         writer = self.writer or Writer()
         self.proc, self.chunks, self.freed, self.status = writer.proc, writer.chunks, writer.freed, writer.status
         self.columns = columns_of(traj, self.fields)
-        self.ring = Ring(width(self.columns), self.rows, shared=True)
+        self.ring = Ring(width(self.columns), self.rows)
         self.sent = self.in_flight = 0
         try:  # the trajectory's layout, no rows (an unstreamed episode's are allocated whole)
             writer.hand(self.make_sinks, model, traj.piece(0, 0), self.columns, self.ring)
@@ -254,9 +252,7 @@ class LogProcess:
 
     def abort(self) -> None:
         """Stop the writer; its sinks drop their unfinished files (removed here if it could not)."""
-        if self.proc is None:  # the logs never opened
-            if self.writer is not None:
-                self.writer.cancel()
+        if self.proc is None:  # the logs never opened (a writer forked ahead is its forker's to cancel)
             return
         if self.proc.exitcode is None:
             self.proc.terminate()

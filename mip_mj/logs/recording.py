@@ -66,8 +66,9 @@ def run_logged(sc: Scenario, outputs: Outputs, params: MipParams | None = None,
     controller : Controller, optional
         One already built from the scenario; built here when None.
     writer : log_process.Writer, optional
-        A log writer forked ahead (:func:`mip_mj.logs.log_process.fork_writer`), given its job
-        here, or cancelled when nothing is logged; one is forked when the logs open when None.
+        A log writer forked ahead (:func:`mip_mj.logs.log_process.fork_writer`): given its job
+        here, or cancelled when nothing is logged (its forker cancels it too, after: a no-op once
+        it has its job); one is forked when the logs open when None.
 
     Returns
     -------

@@ -129,6 +129,10 @@ class LocalPool:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Kill the workers (the next :meth:`run` forks new ones)."""
         if self.pool is not None:
             self.pool.close()
             self.pool = None
@@ -138,13 +142,11 @@ class LocalPool:
         the workers are killed: the next call forks new ones."""
         if self.pool is None:
             self.pool = _Pool(self.sc, self.size)
-        done = False
         try:
             yield from _run(self.sc, tasks, self.pool, timeout)
-            done = True
-        finally:
-            if not done:
-                self.__exit__()
+        except BaseException:  # left before its last row (Ctrl-C, the generator closed)
+            self.close()
+            raise
 
 
 def run_pool(sc: Scenario, tasks: list[Task], workers: int, timeout: float) -> Iterator[dict[str, Any]]:
