@@ -1,5 +1,5 @@
 """The numpy chunk layout of issue 13 (``mip_mj/logs/mcap/chunk.py`` before the compiled
-:mod:`mip_mj.logs.mcap.layout`), kept as the reference the compiled layout is tested
+:mod:`mip_mj.logs.mcap.layout`), kept as the reference the layout is tested
 against byte for byte (tests/test_mcap_layout.py). One change: merging index entries of
 one channel kept the log times in int64 (main concatenated uint64 with int64, which numpy
 makes float64: /tf index times off by up to 128 ns at today's epoch)."""

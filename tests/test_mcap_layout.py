@@ -1,6 +1,6 @@
-"""The compiled chunk layout (mip_mj/logs/mcap/layout.py) against the numpy layout it
-replaced (tests/mcap_numpy_chunk.py): the same file bytes for pose grids that chunks do and
-do not start on, chunks without a pose, one-sample chunks, with and without the disturbance
+"""The chunk layout (mip_mj/logs/mcap/layout.py) against issue 13's numpy layout
+(tests/mcap_numpy_chunk.py): the same file bytes for pose grids that chunks do and do not
+start on, chunks without a pose, one-sample chunks, with and without the disturbance
 channel, a control channel with more than 15 fields (2-byte protobuf keys) and NaN/inf
 values; and every message index entry's time is its message's log time."""
 
@@ -51,7 +51,7 @@ CASES = {  # trajectory, with /mip/disturbance, pose_every, chunk length (0: une
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_compiled_layout_writes_the_numpy_layouts_bytes(trajs, tmp_path, case):
+def test_layout_writes_the_reference_layouts_bytes(trajs, tmp_path, case):
     name, with_disturbance, pose_every, step = CASES[case]
     traj = trajs[name]
     bounds = [0, 1, 2, 5, 17, 400, 401, traj.n] if step == 0 else [*range(0, traj.n, step), traj.n]

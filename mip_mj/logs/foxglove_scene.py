@@ -26,7 +26,7 @@ from foxglove.messages import (
     Vector3,
 )
 
-from mip_mj.robot.plant import WHEELS
+from mip_mj.robot.state import WHEELS
 
 #: The Foxglove layout (import it in Foxglove: Layouts → Import from file).
 LAYOUT = files("mip_mj.logs") / "foxglove_layout.json"

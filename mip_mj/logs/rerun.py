@@ -29,7 +29,7 @@ import rerun.blueprint as rrb
 
 from mip_mj.logs import rrd_flush
 from mip_mj.logs.rerun_series import LEGEND_ROW, LEGEND_SHARE, Entity, SeriesStream, UnitView
-from mip_mj.robot.plant import WHEELS
+from mip_mj.robot.state import WHEELS
 from mip_mj.scenario.windows import Window
 from mip_mj.sim.trajectory import Trajectory
 

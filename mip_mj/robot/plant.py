@@ -29,9 +29,6 @@ mujoco_log.apply()  # a command's MuJoCo writes no MUJOCO_LOG.TXT
 #: and a source checkout find the same file).
 MODEL_PATH = Path(str(resources.files("mip_mj.models").joinpath("mip.xml")))
 
-#: The wheel bodies and hinge joints of models/mip.xml: T1 drives the right one (eq. 13's order).
-WHEELS = ("right_wheel", "left_wheel")
-
 
 
 @functools.lru_cache(maxsize=8)

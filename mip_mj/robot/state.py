@@ -12,6 +12,8 @@ COMMAND_NAMES = ("T1_cmd", "T2_cmd")
 #: What the disturbances apply: matched wheel torques (N·m), body torque (N·m) and force (N), world frame.
 DISTURBANCE_NAMES = ("wheel_T1", "wheel_T2", "torque_x", "torque_y", "torque_z", "force_x", "force_y", "force_z")
 WHEEL_TORQUE, BODY_TORQUE, BODY_FORCE = slice(0, 2), slice(2, 5), slice(5, 8)  # groups of DISTURBANCE_NAMES
+#: The wheel bodies and hinge joints of models/mip.xml: T1 drives the right one (eq. 13's order).
+WHEELS = ("right_wheel", "left_wheel")
 
 #: Indices into the paper's state vector (eq. 13).
 X, XDOT, PSI, PSIDOT, PHI, PHIDOT = range(6)

@@ -1,144 +1,118 @@
-"""One MCAP chunk's uncompressed records laid out by one compiled function (https://mcap.dev/spec).
+"""One MCAP chunk's uncompressed records laid out in a few array operations (https://mcap.dev/spec).
 
 The records of a chunk, in log-time order: the ``head`` records (already serialized: the
 scene), then per sample one Message record per numeric channel, followed at the samples
 that have a pose by one ``/tf`` Message record per frame. A numeric sample is a fixed
 template (opcodes, lengths, channel ids, protobuf keys) with the sequence number, the two
-log times and the doubles written in; a ``/tf`` record is its header, the Timestamp field
-(two varints, 1–10 bytes each) and a per-frame template with the frame's doubles written in.
-:func:`lay_out` writes all of it into one preallocated buffer and returns, for the message
-indexes, where each record starts. Byte for byte what the numpy layout of issue 13 wrote
-(tests/test_mcap_layout.py); numpy did it with ~30 ``hstack``s and masks per chunk.
+log times and the doubles written in: every sample's records are one row of an (n, width)
+byte block, filled column-wise. A ``/tf`` record is its header, the Timestamp field (two
+varints, 1–10 bytes each) and a per-frame template with the frame's doubles written in:
+every pose's records are built at their longest and the bytes in use taken with a mask
+(:mod:`mip_mj.logs.mcap.tf`). The chunk is then the rows between two poses, the poses' records,
+and so on, copied block by block. Byte for byte what the numpy layout of issue 13 wrote
+(tests/test_mcap_layout.py). A compiled layout (numba) did the same in ~0.4 ms per 1 s chunk
+against ~1 ms here, but cost its log writer numba's import, ≈0.2 s of every logged command's
+start (docs/performance.md).
 
-Integers and doubles are stored little-endian byte by byte (the records are not aligned).
-Its functions stand alone (``cached_njit``): numba keys their cache on this file and nothing
-elsewhere inlines them, so it needs no entry in ``numba_cache.SOURCES``.
+Integers and doubles are stored little-endian (the records are not aligned).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mip_mj.numba_cache import cached_njit
+from mip_mj.logs.mcap.tf import stamps
 
 MESSAGE = 0x05  # the Message record's opcode
 HEADER_SIZE = 1 + 8 + 2 + 4 + 8 + 8  # opcode, record length, channel id, sequence, log and publish time
 PREFIX = 9  # opcode + record length
+SEQ, LOG_TIME, PUBLISH_TIME = 11, 15, 23  # where a Message record's fields start
 
 
-@cached_njit()
-def _put(out, at, value, nbytes):
-    """``value`` (uint64) as ``nbytes`` little-endian bytes at ``out[at]``."""
-    for b in range(nbytes):
-        out[at + b] = (value >> np.uint64(8 * b)) & np.uint64(0xFF)
+def _le(values: np.ndarray, dtype: str) -> np.ndarray:
+    """``values`` (n, ...) as little-endian bytes, one row per value row."""
+    a = np.ascontiguousarray(values, dtype)
+    return a.view(np.uint8).reshape(len(a), a.itemsize * int(np.prod(a.shape[1:])))
 
 
-@cached_njit()
-def _copy8(out, at, src, i, j):
-    """The 8 bytes ``src[i, 8 j : 8 j + 8]`` at ``out[at]`` (one unaligned 8-byte move once compiled)."""
-    for b in range(8):
-        out[at + b] = src[i, 8 * j + b]
+def _at(starts: np.ndarray, nbytes: int) -> np.ndarray:
+    """The byte columns of ``nbytes``-byte fields starting at ``starts``, field by field."""
+    return (np.asarray(starts, np.int64)[:, None] + np.arange(nbytes)).ravel()
 
 
-@cached_njit()
-def _copy(out, at, src):
-    """``src`` (bytes) at ``out[at]``, one at a time: a slice assignment from an array would also
-    compile numba's message for a shape mismatch (its string formatting), ≈ 2 s of a first run."""
-    for b in range(src.shape[0]):
-        out[at + b] = src[b]
+def _tf_records(ns: np.ndarray, tf_channel: int, tf_seq0: int, tails: np.ndarray, tail_len: np.ndarray,
+                value_at: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The /tf records of poses at log times ``ns`` (poses,), frame by frame within each pose,
+    back to back: (bytes, each record's length (poses, frames))."""
+    poses, frames = len(ns), len(tail_len)
+    stamp, stamp_mask = stamps(ns)  # (poses, 24): field 1 at its longest, and the bytes in use
+    tail = np.broadcast_to(tails, (poses, *tails.shape)).copy()
+    for f in range(frames):
+        tail[:, f, _at(value_at[f], 8)] = _le(values[:, f], "<f8")
+    length = HEADER_SIZE + stamp_mask.sum(axis=1)[:, None] + tail_len[None, :]  # (poses, frames)
+    head = np.zeros((poses, frames, HEADER_SIZE), np.uint8)
+    head[:, :, 0] = MESSAGE
+    head[:, :, 1:PREFIX] = _le((length - PREFIX).ravel(), "<u8").reshape(poses, frames, 8)
+    head[:, :, PREFIX:SEQ] = np.frombuffer(np.array(tf_channel, "<u2").tobytes(), np.uint8)
+    seq = tf_seq0 + np.arange(poses * frames)
+    head[:, :, SEQ:LOG_TIME] = _le(seq, "<u4").reshape(poses, frames, 4)
+    head[:, :, LOG_TIME:PUBLISH_TIME] = head[:, :, PUBLISH_TIME:] = _le(ns, "<u8")[:, None, :]
+    rows = np.concatenate([head, np.broadcast_to(stamp[:, None, :], (poses, frames, stamp.shape[1])), tail], axis=2)
+    used = np.concatenate([np.ones((poses, frames, HEADER_SIZE), bool),
+                           np.broadcast_to(stamp_mask[:, None, :], (poses, frames, stamp.shape[1])),
+                           np.broadcast_to(np.arange(tails.shape[1]) < tail_len[:, None], (poses, *tails.shape))],
+                          axis=2)
+    return rows[used], length
 
 
-@cached_njit()
-def _varint(out, at, value):
-    """``value`` (uint64) as a protobuf varint at ``out[at]``; returns the bytes written."""
-    n = 0
-    while True:
-        byte = value & np.uint64(0x7F)
-        value = value >> np.uint64(7)
-        if value:
-            out[at + n] = byte | np.uint64(0x80)
-            n += 1
-        else:
-            out[at + n] = byte
-            return n + 1
+def sample_dtype(width: int, channel_at: np.ndarray, value_at: np.ndarray) -> np.dtype:
+    """One sample's records (``width`` bytes) as a structured dtype: each record's sequence
+    number ``seq<c>``, log and publish times ``log<c>`` and ``pub<c>`` (record c at
+    ``channel_at[c]``), and each double ``v<j>`` at ``value_at[j]``: filling a block of
+    samples is then one strided copy per field."""
+    fields = [(f"{name}{c}", fmt, int(at) + off) for c, at in enumerate(channel_at)
+              for name, fmt, off in (("seq", "<u4", SEQ), ("log", "<u8", LOG_TIME), ("pub", "<u8", PUBLISH_TIME))]
+    fields += [(f"v{j}", "<f8", int(at)) for j, at in enumerate(value_at)]
+    names, formats, offsets = zip(*fields, strict=True)
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": width})
 
 
-@cached_njit()
-def _lay_out(out, head, row, row_channel_at, row_value_at, value_bytes, ns, ns_bytes, seq_bytes,
-             pose_at, tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at, tf_bytes, row_offsets, tf_offsets):
-    """Fill ``out`` (see :func:`lay_out`); ``value_bytes`` (n, 8 values), ``ns_bytes`` (n, 8),
-    ``seq_bytes`` (n, 4) and ``tf_bytes`` (poses, 8 × frames × 7) are little-endian bytes."""
-    _copy(out, 0, head)
-    pos = len(head)
-    width, channels, frames = len(row), len(row_channel_at), len(tf_tail_len)
-    k = 0  # next pose
-    for i in range(len(ns)):
-        t = np.uint64(ns[i])
-        _copy(out, pos, row)
-        for c in range(channels):
-            at = pos + row_channel_at[c]
-            row_offsets[i, c] = at
-            for b in range(4):
-                out[at + 11 + b] = seq_bytes[i, b]
-            _copy8(out, at + 15, ns_bytes, i, 0)
-            _copy8(out, at + 23, ns_bytes, i, 0)
-        for v in range(len(row_value_at)):
-            _copy8(out, pos + row_value_at[v], value_bytes, i, v)
-        pos += width
-        if k < len(pose_at) and pose_at[k] == i:
-            sec, nsec = t // np.uint64(1_000_000_000), t % np.uint64(1_000_000_000)
-            for f in range(frames):
-                at = pos
-                tf_offsets[k * frames + f] = at
-                out[at] = MESSAGE
-                _put(out, at + 9, np.uint64(tf_channel), 2)
-                _put(out, at + 11, np.uint64(tf_seq0 + k * frames + f), 4)
-                _put(out, at + 15, t, 8)
-                _put(out, at + 23, t, 8)
-                p = at + HEADER_SIZE
-                out[p] = 0x0A  # field 1, the Timestamp: its length, then {1: sec, 2: nsec}
-                out[p + 2] = 0x08
-                sl = _varint(out, p + 3, sec)
-                out[p + 3 + sl] = 0x10
-                nl = _varint(out, p + 4 + sl, nsec)
-                out[p + 1] = 2 + sl + nl
-                p += 4 + sl + nl
-                _copy(out, p, tf_tail[f, :tf_tail_len[f]])
-                for v in range(tf_value_at.shape[1]):
-                    _copy8(out, p + tf_value_at[f, v], tf_bytes, k, f * tf_value_at.shape[1] + v)
-                p += tf_tail_len[f]
-                _put(out, at + 1, np.uint64(p - at - PREFIX), 8)
-                pos = p
-            k += 1
-    return pos
-
-
-def lay_out(head: np.ndarray, row: np.ndarray, row_channel_at: np.ndarray, row_value_at: np.ndarray,
-            values: np.ndarray, ns: np.ndarray, seq: np.ndarray, pose_at: np.ndarray, tf_channel: int, tf_seq0: int,
-            tf_tail: np.ndarray, tf_tail_len: np.ndarray, tf_value_at: np.ndarray, tf_values: np.ndarray
+def lay_out(head: np.ndarray, row: np.ndarray, sample: np.dtype, values: np.ndarray, ns: np.ndarray,
+            seq: np.ndarray, pose_at: np.ndarray, tf_channel: int, tf_seq0: int, tf_tail: np.ndarray,
+            tf_tail_len: np.ndarray, tf_value_at: np.ndarray, tf_values: np.ndarray
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The chunk's records: ``head`` (uint8, serialized records), then for each sample i
     (log time ``ns[i]``, sequence ``seq[i]``) the template ``row`` (uint8, the sample's Message
-    records back to back; record c starting at ``row_channel_at[c]``) with ``values[i, v]``
-    (float64) written at ``row_value_at[v]``, then if i is in ``pose_at`` (increasing sample
-    indices) one FrameTransform record per frame f on channel ``tf_channel``: the Timestamp,
-    then ``tf_tail[f, :tf_tail_len[f]]`` with ``tf_values[k, f, v]`` written at
-    ``tf_value_at[f, v]`` (sequence numbers from ``tf_seq0``, frame by frame, pose by pose).
+    records back to back, laid out as ``sample``: :func:`sample_dtype`) with ``values[i, j]``
+    (float64) as its doubles, then if i is in ``pose_at`` (increasing sample indices) one
+    FrameTransform record per frame f on channel ``tf_channel``: the Timestamp, then
+    ``tf_tail[f, :tf_tail_len[f]]`` with ``tf_values[k, f, v]`` written at ``tf_value_at[f, v]``
+    (sequence numbers from ``tf_seq0``, frame by frame, pose by pose).
 
     Returns (records uint8, each numeric record's offset (n, channels), each /tf record's
     offset (poses × frames), in file order)."""
-    n, frames = len(ns), len(tf_tail_len)
-    stamp_max = 4 + 2 * 10  # key, length, two keyed varints
-    tf_size = int(len(pose_at) * (frames * (HEADER_SIZE + stamp_max) + tf_tail_len.sum()))
-    out = np.empty(len(head) + n * len(row) + tf_size, np.uint8)
-    row_offsets = np.empty((n, len(row_channel_at)), np.int64)
-    tf_offsets = np.empty(len(pose_at) * frames, np.int64)
-    value_bytes = np.ascontiguousarray(values, "<f8").view(np.uint8)
-    per_pose = int(np.prod(tf_values.shape[1:]))  # frames × 7 doubles
-    tf_bytes = np.ascontiguousarray(tf_values, "<f8").reshape(len(tf_values), per_pose).view(np.uint8)
-    ns_bytes = np.ascontiguousarray(ns, "<u8").view(np.uint8).reshape(n, 8)
-    seq_bytes = np.ascontiguousarray(seq, "<u4").view(np.uint8).reshape(n, 4)
-    end = _lay_out(out, head, row, row_channel_at, row_value_at, value_bytes, ns.astype(np.int64), ns_bytes,
-                   seq_bytes, pose_at.astype(np.int64), tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at,
-                   tf_bytes, row_offsets, tf_offsets)
-    return out[:end], row_offsets, tf_offsets
+    n, width = len(ns), len(row)
+    ns, pose_at = np.asarray(ns, np.int64), np.asarray(pose_at, np.int64)
+    rows = np.broadcast_to(row, (n, width)).copy()
+    block = rows.view(sample).reshape(n)
+    channels = sum(name.startswith("seq") for name in sample.names)
+    for c in range(channels):
+        block[f"seq{c}"], block[f"log{c}"], block[f"pub{c}"] = seq, ns, ns
+    for j in range(len(sample.names) - 3 * channels):
+        block[f"v{j}"] = values[:, j]
+    tf, length = _tf_records(ns[pose_at], tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at,
+                             np.asarray(tf_values).reshape(len(pose_at), *tf_value_at.shape))
+    group = length.sum(axis=1)  # each pose's /tf bytes
+    before = np.concatenate([[0], np.cumsum(group)])  # /tf bytes before pose k
+    flat = rows.reshape(-1)
+    pieces, last = [head], 0
+    for k, i in enumerate(pose_at.tolist()):  # the rows up to the pose's sample, then its /tf records
+        pieces += [flat[last * width:(i + 1) * width], tf[before[k]:before[k + 1]]]
+        last = i + 1
+    pieces.append(flat[last * width:])
+    row_start = len(head) + np.arange(n) * width + before[np.searchsorted(pose_at, np.arange(n))]
+    tf_start = len(head) + (pose_at + 1) * width + before[:-1]
+    within = np.cumsum(length, axis=1) - length  # a record's start within its pose's group
+    record_at = np.array([sample.fields[f"seq{c}"][1] - SEQ for c in range(channels)], np.int64)
+    return (np.concatenate(pieces), row_start[:, None] + record_at[None, :],
+            (tf_start[:, None] + within).reshape(-1))

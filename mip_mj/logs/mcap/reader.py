@@ -18,8 +18,7 @@ from mip_mj.logs.mcap.decode import Decoded, concatenate, decode, protobuf_class
 from mip_mj.logs.mcap.scan import Scan, scan
 from mip_mj.logs.mcap.schema import decode_metadata, number
 from mip_mj.robot.params import NOMINAL, MipParams
-from mip_mj.robot.plant import WHEELS
-from mip_mj.robot.state import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES
+from mip_mj.robot.state import COMMAND_NAMES, DISTURBANCE_NAMES, STATE_NAMES, TORQUE_NAMES, WHEELS
 from mip_mj.sim.trajectory import Status, Trajectory
 
 __all__ = ["McapLog", "iter_pieces", "pose_every", "protobuf_class", "read", "trajectory"]

@@ -42,7 +42,7 @@ def _tail(translation: np.ndarray, rotation: np.ndarray) -> np.ndarray:
                       np.tile([0x2A, QUATERNION.size], (n, 1)).astype(np.uint8), QUATERNION.encode(rotation)])
 
 
-def _stamps(stamp_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def stamps(stamp_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Field 1 (the Timestamp) of each message: padded rows and the mask of the bytes in use."""
     n = len(stamp_ns)
     sec, sec_len = varints(stamp_ns // 1_000_000_000)
@@ -81,7 +81,7 @@ def encode_frames(stamp_ns: np.ndarray, frames: list[tuple[str, str, np.ndarray,
     """For each frame (parent, child, ``translation`` (n, 3) m, ``rotation`` (n, 4) quaternion
     x, y, z, w), its n FrameTransforms at ``stamp_ns`` (n,) int ns: (rows, mask), ``rows[mask]``
     the messages back to back."""
-    stamp, stamp_mask = _stamps(stamp_ns)
+    stamp, stamp_mask = stamps(stamp_ns)
     n, out = len(stamp_ns), []
     for parent, child, translation, rotation in frames:
         ids = _ids(parent, child)

@@ -1,11 +1,11 @@
 """Writing an episode's MCAP log while it runs (the format: :mod:`mip_mj.logs.mcap`).
 
-Each sink call (one simulated second) becomes one MCAP chunk laid out by a compiled
-function (:mod:`mip_mj.logs.mcap.chunk`, :mod:`mip_mj.logs.mcap.layout`): the numeric
+Each sink call (one simulated second) becomes one MCAP chunk laid out in a few array
+operations (:mod:`mip_mj.logs.mcap.chunk`, :mod:`mip_mj.logs.mcap.layout`): the numeric
 channels as fixed-layout protobuf rows (:mod:`mip_mj.logs.mcap.protobuf`), ``/tf`` as
 ``foxglove.FrameTransform`` messages (:mod:`mip_mj.logs.mcap.tf`), one ``/mip/scene``
 message encoded by foxglove-sdk. The per-message path (foxglove-sdk's ``Channel.log``, ~6 µs
-a message from Python) cost 43 ms per simulated second here; this one about 1.7 ms with lz4
+a message from Python) cost 43 ms per simulated second here; this one about 2 ms with lz4
 (2.3 ms with zstd, half of it compressing) (README, "Why the chunks are built by hand", "Performance").
 """
 
@@ -27,8 +27,7 @@ from mip_mj.logs.mcap.chunk import ChunkLayout, Compressor, message_record
 from mip_mj.logs.mcap.file import McapFile
 from mip_mj.logs.mcap.protobuf import FlatLayout, descriptor_set
 from mip_mj.logs.mcap.schema import field_doc, metadata_records, units_record
-from mip_mj.robot.plant import WHEELS
-from mip_mj.robot.state import DISTURBANCE_NAMES, STATE_NAMES
+from mip_mj.robot.state import DISTURBANCE_NAMES, STATE_NAMES, WHEELS
 from mip_mj.sim.trajectory import Trajectory, control_names
 
 #: numeric channels: topic, protobuf message name, Trajectory columns it holds (the last two
@@ -99,11 +98,6 @@ class McapSink:
                                                                                       scene.data))
         self.layout = ChunkLayout([(cid, layout) for cid, layout, _ in self.numeric], self.tf_id,
                                   [(parent, child) for parent, child, _, _ in frames(model, traj.qpos[:0])])
-        # the compiled layout loaded (or, the first time, compiled) now, on one empty sample: in a log
-        # writer forked when the run opens its logs, while the run compiles its own loop
-        width = len(self.layout.value_at)  # the values of one sample, every channel's
-        self.layout.build(b"", self.scene_id, 0, np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros((1, width)),
-                          np.zeros(0, np.int64), 0, np.zeros((0, len(self.layout.tail_len), 7)))
         self.tf_count = self.scenes = 0  # messages so far on /tf and /mip/scene (their sequence numbers)
         self._write_metadata({**self.meta, "units": units_record(units)}, first=True)
         # created when the log opened: a given origin_ns gives the same bytes for the same run
