@@ -12,8 +12,8 @@ eq. 35), scaled as in :class:`controllers.smc.UnitVectorSMC`; the switching law 
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
+from mip_mj import solvers
 from mip_mj.controllers.base import NonNegative, Weights, register
 from mip_mj.controllers.h2 import PAPER_Q, PAPER_R, _as_matrix
 from mip_mj.controllers.smc import UnitVectorSMC
@@ -36,9 +36,9 @@ def sampled_cost(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, dt:
     n, m = B.shape
     F = np.zeros((n + m, n + m))
     F[:n, :n], F[:n, n:] = A, B
-    Wc = scipy.linalg.block_diag(Q, R)
+    Wc = solvers.block_diag(Q, R)
     M = np.block([[-F.T, Wc], [np.zeros_like(F), F]]) * dt
-    E = scipy.linalg.expm(M)
+    E = solvers.expm(M)
     W = E[n + m:, n + m:].T @ E[: n + m, n + m:]
     W = 0.5 * (W + W.T)
     return W[:n, :n], W[n:, n:], W[:n, n:]
@@ -63,7 +63,7 @@ class DiscreteH2SlidingMode(UnitVectorSMC):
     def lyapunov(self, QL: np.ndarray) -> np.ndarray:
         """P of A_dᵀ P A_d − P = −Q_L, A_d = Φ − Γ K."""
         Ad = self.Phi - self.Gam @ self.K
-        return scipy.linalg.solve_discrete_lyapunov(Ad.T, QL)
+        return solvers.solve_discrete_lyapunov(Ad.T, QL)
 
     def sampled_poles(self) -> np.ndarray:
         """Eigenvalues of Φ − Γ K (the linear part, sampled; all inside the unit circle)."""

@@ -11,8 +11,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.linalg
 
+from mip_mj import solvers
 from mip_mj.controllers import kernels
 from mip_mj.controllers.base import Controller, Kernel, SmallSignal, Weights, register
 
@@ -35,7 +35,7 @@ def h2_gain(
 ) -> tuple[np.ndarray, np.ndarray]:
     """K (eq. 46) and P (eq. 47) for the cost ∫ xᵀQx + 2xᵀNu + uᵀRu dt (eq. 43)."""
     N = np.zeros((A.shape[0], B.shape[1])) if N is None else np.asarray(N, float)
-    P = scipy.linalg.solve_continuous_are(A, B, Q, R, s=N)
+    P = solvers.solve_continuous_are(A, B, Q, R, s=N)
     K = np.linalg.solve(R, B.T @ P + N.T)
     return K, P
 

@@ -19,8 +19,8 @@ scipy.linalg.solve_discrete_are.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
+from mip_mj import solvers
 from mip_mj.controllers.base import DesignContext, SmallSignal, Weights, register
 from mip_mj.controllers.h2 import PAPER_Q, _as_matrix
 from mip_mj.controllers.lmi import delayed_cost
@@ -69,7 +69,7 @@ class IntegralLQR(RegisterLaw):
             Q_all[6:8, 6:8] += self.R_rate
             N_all[6:8] -= self.R_rate
             Ra = Ra + self.R_rate
-        P = scipy.linalg.solve_discrete_are(A_i, B_i, Q_all, Ra, s=N_all)
+        P = solvers.solve_discrete_are(A_i, B_i, Q_all, Ra, s=N_all)
         self.K_a = np.linalg.solve(Ra + B_i.T @ P @ B_i, B_i.T @ P @ A_i + N_all.T)
         self.A_a, self.B_a, self.P = A_i, B_i, P
 

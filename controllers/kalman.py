@@ -7,6 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from mip_mj import solvers
 from mip_mj.controllers.estimators import ComplementaryFilter, Estimator, LinearForm
 from mip_mj.robot.linear import discretize, state_space
 from mip_mj.robot.measurement import (
@@ -71,8 +72,6 @@ class SteadyKalman(Estimator):
     def __init__(self, dt: float, params: MipParams, config: SensorsConfig, torque_std: float = 0.075,
                  state_std: float = 1e-5, imu_height: float = IMU_HEIGHT, disturbance_std: float = 0.0,
                  acc_std_scale: float = 1.0, slip_gate: float = 0.0, slip_hold: float = 0.1) -> None:
-        import scipy.linalg
-
         super().__init__(dt, params)
         if not (torque_std >= 0 and state_std > 0 and disturbance_std >= 0 and acc_std_scale > 0):
             raise ValueError(f"torque_std and disturbance_std must be >= 0, state_std and acc_std_scale > 0, got "
@@ -107,7 +106,7 @@ class SteadyKalman(Estimator):
         if nd:
             self.Phi_z[:6, 6:], self.C_z[:, 6:] = self.Gamma, self.D
             Q_z[6:, 6:] = disturbance_std**2 * np.eye(2)
-        self.P_z = scipy.linalg.solve_discrete_are(self.Phi_z.T, self.C_z.T, Q_z, self.R)
+        self.P_z = solvers.solve_discrete_are(self.Phi_z.T, self.C_z.T, Q_z, self.R)
         S = self.C_z @ self.P_z @ self.C_z.T + self.R
         self.M_z = np.linalg.solve(S, self.C_z @ self.P_z).T  # S symmetric
         self.P, self.M = self.P_z[:6, :6], self.M_z[:6]

@@ -16,8 +16,8 @@ import warnings
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.linalg
 
+from mip_mj import solvers
 from mip_mj.controllers.discrete import sampled_cost
 from mip_mj.robot.linear import discretize
 
@@ -144,11 +144,11 @@ def robust_gain(nominal: tuple[np.ndarray, np.ndarray, np.ndarray], corners: Seq
     """
     n, m = nominal[1].shape
     E = COMMON_DIFFERENTIAL if m == 2 else np.eye(m)
-    S = scipy.linalg.block_diag(np.eye(n - m * delay), *[E] * delay)  # ξ = S ξ_v: the register in v too
+    S = solvers.block_diag(np.eye(n - m * delay), *[E] * delay)  # ξ = S ξ_v: the register in v too
     Si = np.linalg.inv(S)
     in_v = [(Si @ A @ S, Si @ B @ E) for A, B in corners]
     A0, B0, W0 = Si @ nominal[0] @ S, Si @ nominal[1] @ E, Si @ nominal[2] @ E
-    SE = scipy.linalg.block_diag(S, E)
+    SE = solvers.block_diag(S, E)
     cost = SE.T @ cost @ SE
     K, X = np.zeros((m, n)), np.zeros((n, n))
     for s, i in _blocks([*in_v, (A0, B0, W0)], cost):

@@ -24,8 +24,8 @@ import hashlib
 import inspect
 
 import numpy as np
-import scipy.linalg
 
+from mip_mj import solvers
 from mip_mj.controllers.base import (
     Controller,
     DesignContext,
@@ -141,7 +141,7 @@ class DelayLQR(RegisterLaw):
         self.Q = _as_matrix(PAPER_Q if Q is None else Q, 6, "Q")
         self.R = _as_matrix(DELAY_LQR_R if R is None else R, 2, "R")
         self.Q_a, self.R_a, self.N_a = delayed_cost(self.A, self.B, self.Q, self.R, self.dt, self.delay)
-        P = scipy.linalg.solve_discrete_are(self.A_a, self.B_a, self.Q_a, self.R_a, s=self.N_a)
+        P = solvers.solve_discrete_are(self.A_a, self.B_a, self.Q_a, self.R_a, s=self.N_a)
         Ba = self.B_a
         self.K_a = np.linalg.solve(self.R_a + Ba.T @ P @ Ba, Ba.T @ P @ self.A_a + self.N_a.T)
         self.P = P

@@ -27,8 +27,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.linalg
 
+from mip_mj import solvers
 from mip_mj.controllers import kernels
 from mip_mj.controllers.base import Controller, Fraction, Kernel, NonNegative, Positive, SmallSignal, Weights, register
 from mip_mj.controllers.h2 import H2StateFeedback
@@ -85,7 +85,7 @@ class UnitVectorSMC(Controller):
 
     def lyapunov(self, QL: np.ndarray) -> np.ndarray:
         """P of A_oᵀP + PA_o = −Q_L (eq. 35), before scaling."""
-        return scipy.linalg.solve_continuous_lyapunov(self.A_o.T, -QL)
+        return solvers.solve_continuous_lyapunov(self.A_o.T, -QL)
 
     # -- the sliding-mode quantities, for analysis and tests -------------------------------
     @property

@@ -26,8 +26,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.linalg
 
+from mip_mj import solvers
 from mip_mj.controllers import kernels
 from mip_mj.controllers.base import Controller, Kernel, NonNegative, Positive, SmallSignal, Weights, register
 from mip_mj.controllers.h2 import PAPER_Q
@@ -64,7 +64,7 @@ def lqr_surface(A: np.ndarray, B: np.ndarray, Q: np.ndarray) -> np.ndarray:
     T, A11, A12 = reduced_system(A, B)
     Qr = T @ Q @ T.T
     Q11, Q12, Q22 = Qr[: n - m, : n - m], Qr[: n - m, n - m:], Qr[n - m:, n - m:]
-    P = scipy.linalg.solve_continuous_are(A11, A12, Q11, Q22, s=Q12)
+    P = solvers.solve_continuous_are(A11, A12, Q11, Q22, s=Q12)
     M = np.linalg.solve(Q22, A12.T @ P + Q12.T)
     return surface_from_reduced_gain(T, M)
 

@@ -2,6 +2,7 @@
 
 import os
 import sys
+from pathlib import Path
 
 __version__ = "0.1.0"
 
@@ -35,6 +36,12 @@ if AS_COMMAND:
     # No command renders with MuJoCo (Rerun and Foxglove draw the robot from its poses), and
     # MuJoCo's default GL backend costs a third of its import (glfw: 0.2 s of 0.5 s here).
     os.environ.setdefault("MUJOCO_GL", "disable")
+
+
+def cache_home() -> Path:
+    """Where mip-mj keeps what it can compute again (compiled code, solver results):
+    ``$XDG_CACHE_HOME/mip_mj``, else ``~/.cache/mip_mj``."""
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache", "mip_mj")
 
 
 def lazy_exports(package: str, exports: dict[str, tuple[str, ...]]):

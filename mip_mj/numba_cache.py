@@ -7,7 +7,7 @@ inlines the control laws (``controllers/kernels.py``), the step (``sim/step.py``
 running the old machine code. Those modules compile with :func:`cached_njit`, which points
 numba at this folder for their functions only (numba fixes a function's cache folder when it
 is decorated): a user's own ``@njit(cache=True)`` code keeps numba's default. The folder
-is under ``$NUMBA_CACHE_DIR`` when set, else ``~/.cache/mip_mj`` (or ``$XDG_CACHE_HOME/mip_mj``).
+is under ``$NUMBA_CACHE_DIR`` when set, else in :func:`mip_mj.cache_home`.
 
 A cached function loads without numba's registry refresh (:func:`load_overload`): that
 refresh imports and installs every implementation numba has (its NumPy, linalg, random,
@@ -27,6 +27,8 @@ from typing import Any
 import numba
 from numba.core import caching
 from numba.core.runtime import rtsys
+
+import mip_mj
 
 #: The modules whose source the cached machine code is compiled from.
 SOURCES = ("mip_mj.sim.compiled_loop", "mip_mj.sim.step", "mip_mj.robot.plant_kernel", "mip_mj.sim.native",
@@ -49,8 +51,7 @@ def source_hash(texts: list[bytes]) -> str:
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("NUMBA_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache",
-                                                      "mip_mj")
+    root = os.environ.get("NUMBA_CACHE_DIR") or mip_mj.cache_home()
     return Path(root) / f"numba-{source_hash([_origin(m).read_bytes() for m in SOURCES])}"
 
 

@@ -82,7 +82,10 @@ def compared(records: list[dict], as_json_out: bool) -> int:
 @command(leave=True)  # every file written, the log writer joined: no interpreter shutdown to wait for
 def main(argv: list[str] | None = None, prog: str = "python -m mip_mj.run") -> int:
     args = parse_args(argv, prog)
+    from mip_mj import solvers
     from mip_mj.logs import log_process
+
+    solvers.remember(solvers.default_folder())  # the designs and the analysis of an earlier run, read back
 
     # the log writer forked now, to import rerun and the MCAP writer while this process imports
     # the physics and the controllers (docs/performance.md); it ends if nothing is logged

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 #: Bottom first. A room may import its own layer and any layer before it in this list.
 LAYERS = (
-    ("errors", "numba_cache", "__init__"),
+    ("errors", "numba_cache", "solvers", "__init__"),
     ("robot",),
     ("controllers",),
     ("scenario",),

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mip_mj import solvers
 from mip_mj.analysis.stability import SCHUR_TOL, Modes, SampledLoop, modes, spectral_radius
 from mip_mj.controllers import SmallSignal
 from mip_mj.robot.linear import discretize, state_space
@@ -156,12 +157,10 @@ class BoardLoop:
         """The steady-state RMS (N·m) of each commanded torque that the board's sensor noise
         (``noise_cov``; ``std`` is ignored: the board's noise is its parts') drives through the
         loop: X = M X Mᵀ + E N Eᵀ, Cov u = C_u X C_uᵀ + D_u N D_uᵀ. None when not stable."""
-        import scipy.linalg
-
         if spectral_radius(self.M) >= 1.0 - SCHUR_TOL:
             return None
         N = self.noise_cov
-        X = scipy.linalg.solve_discrete_lyapunov(self.M, self.E @ N @ self.E.T)
+        X = solvers.solve_discrete_lyapunov(self.M, self.E @ N @ self.E.T)
         cov = self.C_u @ X @ self.C_u.T + self.D_u @ N @ self.D_u.T
         return np.sqrt(np.maximum(np.diag(cov), 0.0))
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mip_mj import solvers
 from mip_mj.controllers import SmallSignal
 from mip_mj.robot.linear import discretize, state_space
 from mip_mj.robot.params import MipParams
@@ -128,8 +129,6 @@ class SampledLoop:
         u_k = −K(x_k + n_k) − K_z z_k, z_{k+1} = F z_k + G(x_k + n_k). From the discrete Lyapunov
         equation X = M X Mᵀ + E N Eᵀ: Cov u = C X Cᵀ + K N Kᵀ. None when the loop is not stable
         (no steady state)."""
-        import scipy.linalg
-
         law, M, Gam = self.law, self.M, self.Gam
         if spectral_radius(M) >= 1.0 - SCHUR_TOL:
             return None
@@ -143,7 +142,7 @@ class SampledLoop:
             E[n + nz:n + nz + m] = -law.K
         C = np.zeros((m, M.shape[0]))
         C[:, :n], C[:, n:n + nz] = -law.K, -law.K_z
-        X = scipy.linalg.solve_discrete_lyapunov(M, E @ N @ E.T)
+        X = solvers.solve_discrete_lyapunov(M, E @ N @ E.T)
         cov = C @ X @ C.T + law.K @ N @ law.K.T
         return np.sqrt(np.maximum(np.diag(cov), 0.0))
 

@@ -10,8 +10,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
+from mip_mj import solvers
 from mip_mj.robot.params import NOMINAL, MipParams
 
 
@@ -100,7 +100,7 @@ def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.
     n, m = B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n], M[:n, n:] = A, B
-    E = scipy.linalg.expm(M * dt)
+    E = solvers.expm(M * dt)
     return E[:n, :n], E[:n, n:]
 
 

@@ -1,0 +1,128 @@
+"""scipy.linalg's solvers as the designs and analyses call them, remembered on disk for a
+command that runs one episode (:func:`remember`).
+
+A run's design and its analysis line solve an ARE, a Lyapunov equation and a few matrix
+exponentials: ~5 ms of work that cost the command scipy.linalg's import, ≈0.18 s of ≈0.85 s
+(docs/performance.md). With :func:`remember` on, each result is stored under the SHA-256 of
+the function's name, its arguments (pickled: each array's dtype, shape, order and every byte),
+the installed numpy and scipy versions and the machine (its name and architecture: another
+CPU may round differently); a later call with the same arguments reads that
+result back — the bits scipy returned — and scipy is not imported. Off (the default: sweeps,
+tests, the library), every call is scipy's. At most :data:`KEEP` results are kept, the
+oldest dropped first; an entry that cannot be read is computed again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib.util
+import os
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import mip_mj
+
+#: Results kept on disk (a few kB each); a write past this drops the oldest.
+KEEP = 512
+_folder: Path | None = None
+_context: bytes | None = None
+
+
+def default_folder() -> Path:
+    """``$MIP_MJ_SOLVER_CACHE``, else ``solvers`` in mip-mj's cache (:func:`mip_mj.cache_home`)."""
+    return Path(os.environ.get("MIP_MJ_SOLVER_CACHE") or mip_mj.cache_home() / "solvers")
+
+
+def remember(folder: Path | None) -> None:
+    """Remember results in ``folder`` from now on (None: off, every call is scipy's)."""
+    global _folder
+    _folder = folder
+
+
+def _scipy_version() -> bytes:
+    """scipy's ``version.py`` (its full version and git revision), read without importing scipy."""
+    spec = importlib.util.find_spec("scipy")
+    assert spec is not None and spec.origin is not None
+    return (Path(spec.origin).parent / "version.py").read_bytes()
+
+
+def _call(name: str, *args: Any, **kwargs: Any) -> Any:
+    """``scipy.linalg.<name>(*args, **kwargs)``, read back where it was remembered."""
+    global _context
+    if _folder is None:
+        return _compute(name, args, kwargs)
+    if _context is None:
+        host = os.uname()
+        _context = b"\0".join([np.__version__.encode(), _scipy_version(), host.nodename.encode(),
+                                host.machine.encode()])
+    key = hashlib.sha256(pickle.dumps((name, _context, args, kwargs), protocol=5)).hexdigest()
+    path = _folder / f"{key}.pickle"
+    try:
+        with open(path, "rb") as f:
+            return pickle.load(f)
+    except OSError:  # not there (or no folder): computed and written
+        pass
+    except Exception:  # unreadable (cut short): computed and written again
+        with contextlib.suppress(OSError):
+            path.unlink()
+    result = _compute(name, args, kwargs)
+    _store(path, result)
+    return result
+
+
+def _compute(name: str, args: tuple, kwargs: dict[str, Any]) -> Any:
+    import scipy.linalg  # here: ≈0.18 s to import, which a remembered result does not pay
+
+    return getattr(scipy.linalg, name)(*args, **kwargs)
+
+
+def _store(path: Path, result: Any) -> None:
+    """Write ``result`` whole or not at all; a folder that cannot be written is no error."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(tmp, "wb") as f:
+            pickle.dump(result, f, protocol=5)
+        os.replace(tmp, path)
+        entries = sorted(path.parent.glob("*.pickle"), key=lambda p: p.stat().st_mtime_ns)
+        for old in entries[:max(0, len(entries) - KEEP)]:
+            old.unlink(missing_ok=True)
+    except OSError:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+
+
+def expm(A: np.ndarray) -> np.ndarray:
+    """e^A (``scipy.linalg.expm``)."""
+    return _call("expm", A)
+
+
+def block_diag(*blocks: np.ndarray) -> np.ndarray:
+    """The blocks on the diagonal of one matrix (``scipy.linalg.block_diag``)."""
+    return _call("block_diag", *blocks)
+
+
+def solve_continuous_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                         s: np.ndarray | None = None) -> np.ndarray:
+    """P of AᵀP + PA − (PB + S) R⁻¹ (PB + S)ᵀ + Q = 0 (``scipy.linalg.solve_continuous_are``)."""
+    return _call("solve_continuous_are", A, B, Q, R, s=s)
+
+
+def solve_discrete_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
+                       s: np.ndarray | None = None) -> np.ndarray:
+    """P of the discrete ARE (``scipy.linalg.solve_discrete_are``)."""
+    return _call("solve_discrete_are", A, B, Q, R, s=s)
+
+
+def solve_continuous_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """X of AX + XAᵀ = Q (``scipy.linalg.solve_continuous_lyapunov``)."""
+    return _call("solve_continuous_lyapunov", A, Q)
+
+
+def solve_discrete_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """X of AXAᵀ − X + Q = 0 (``scipy.linalg.solve_discrete_lyapunov``)."""
+    return _call("solve_discrete_lyapunov", A, Q)
