@@ -143,9 +143,7 @@ class PolePlacementSMC(UnitVectorSMC):
         poles = np.asarray(poles, dtype=complex)
         if poles.shape != (6,) or np.any(poles.real >= 0):
             raise ValueError("poles must be 6 values with negative real parts")
-        import scipy.signal  # here: ~0.7 s to import, and only the pole-placement designs use it
-
-        K = scipy.signal.place_poles(np.asarray(A, float), np.asarray(B, float), poles).gain_matrix
+        K = solvers.place_poles(np.asarray(A, float), np.asarray(B, float), poles)
         super().__init__(A, B, dt, K, **smc)
         self.poles = poles
 

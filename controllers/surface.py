@@ -72,9 +72,7 @@ def lqr_surface(A: np.ndarray, B: np.ndarray, Q: np.ndarray) -> np.ndarray:
 def placed_surface(A: np.ndarray, B: np.ndarray, poles: Sequence[complex]) -> np.ndarray:
     """A surface whose sliding motion has the given n − m poles."""
     T, A11, A12 = reduced_system(A, B)
-    import scipy.signal  # here: ~0.7 s to import, and only the pole-placement designs use it
-
-    M = scipy.signal.place_poles(A11, A12, np.asarray(poles)).gain_matrix
+    M = solvers.place_poles(A11, A12, np.asarray(poles))
     return surface_from_reduced_gain(T, M)
 
 

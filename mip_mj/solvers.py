@@ -1,15 +1,17 @@
-"""scipy.linalg's solvers as the designs and analyses call them, remembered on disk for a
-command that runs one episode (:func:`remember`).
+"""scipy's solvers as the designs and analyses call them (scipy.linalg's, and pole placement),
+remembered on disk for a command that runs one episode (:func:`remember`).
 
 A run's design and its analysis line solve an ARE, a Lyapunov equation and a few matrix
 exponentials: ~5 ms of work that cost the command scipy.linalg's import, ≈0.18 s of ≈0.85 s
-(docs/performance.md). With :func:`remember` on, each result is stored under the SHA-256 of
-the function's name, its arguments (pickled: each array's dtype, shape, order and every byte),
-the installed numpy and scipy versions and the machine (its name and architecture: another
-CPU may round differently); a later call with the same arguments reads that
-result back — the bits scipy returned — and scipy is not imported. Off (the default: sweeps,
-tests, the library), every call is scipy's. At most :data:`KEEP` results are kept, the
-oldest dropped first; an entry that cannot be read is computed again.
+(docs/performance.md); a pole-placement design cost it scipy.signal's, ≈0.7 s.
+
+With :func:`remember` on, each result is stored under the SHA-256 of the function's name, its
+arguments (pickled: each array's dtype, shape, order and every byte), the installed numpy and
+scipy versions and the machine (its name and architecture: another CPU may round
+differently); a later call with the same arguments reads that result back — the bits scipy
+returned — and scipy is not imported. Off (the default: sweeps, tests, the library), every
+call is scipy's. About :data:`KEEP` results are kept, the oldest dropped first; an entry that
+cannot be read is computed again.
 """
 
 from __future__ import annotations
@@ -26,10 +28,12 @@ import numpy as np
 
 import mip_mj
 
-#: Results kept on disk (a few kB each); a write past this drops the oldest.
-KEEP = 512
+#: Results kept on disk (1–4 kB each): a process's first write drops the oldest past this.
+#: One run of ``realistic`` (its analysis: 256 corners) adds ≈ 520.
+KEEP = 4096
 _folder: Path | None = None
 _context: bytes | None = None
+_pruned = False
 
 
 def default_folder() -> Path:
@@ -51,7 +55,8 @@ def _scipy_version() -> bytes:
 
 
 def _call(name: str, *args: Any, **kwargs: Any) -> Any:
-    """``scipy.linalg.<name>(*args, **kwargs)``, read back where it was remembered."""
+    """``scipy.linalg.<name>(*args, **kwargs)`` (or :func:`_place_poles_gain`), read back where
+    it was remembered."""
     global _context
     if _folder is None:
         return _compute(name, args, kwargs)
@@ -75,9 +80,17 @@ def _call(name: str, *args: Any, **kwargs: Any) -> Any:
 
 
 def _compute(name: str, args: tuple, kwargs: dict[str, Any]) -> Any:
+    if name == "place_poles":
+        return _place_poles_gain(*args, **kwargs)
     import scipy.linalg  # here: ≈0.18 s to import, which a remembered result does not pay
 
     return getattr(scipy.linalg, name)(*args, **kwargs)
+
+
+def _place_poles_gain(A: np.ndarray, B: np.ndarray, poles: np.ndarray) -> np.ndarray:
+    import scipy.signal  # here: ≈0.7 s to import
+
+    return scipy.signal.place_poles(A, B, poles).gain_matrix
 
 
 def _store(path: Path, result: Any) -> None:
@@ -88,12 +101,17 @@ def _store(path: Path, result: Any) -> None:
         with open(tmp, "wb") as f:
             pickle.dump(result, f, protocol=5)
         os.replace(tmp, path)
-        entries = sorted(path.parent.glob("*.pickle"), key=lambda p: p.stat().st_mtime_ns)
-        for old in entries[:max(0, len(entries) - KEEP)]:
-            old.unlink(missing_ok=True)
     except OSError:
         with contextlib.suppress(OSError):
             tmp.unlink()
+        return
+    global _pruned
+    if not _pruned:  # once per process: the folder listed once, however many results it adds
+        _pruned = True
+        with contextlib.suppress(OSError):
+            entries = sorted(path.parent.glob("*.pickle"), key=lambda p: p.stat().st_mtime_ns)
+            for old in entries[:max(0, len(entries) - KEEP)]:
+                old.unlink(missing_ok=True)
 
 
 def expm(A: np.ndarray) -> np.ndarray:
@@ -126,3 +144,8 @@ def solve_continuous_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
 def solve_discrete_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """X of AXAᵀ − X + Q = 0 (``scipy.linalg.solve_discrete_lyapunov``)."""
     return _call("solve_discrete_lyapunov", A, Q)
+
+
+def place_poles(A: np.ndarray, B: np.ndarray, poles: np.ndarray) -> np.ndarray:
+    """K with eig(A − BK) = ``poles`` (``scipy.signal.place_poles(A, B, poles).gain_matrix``)."""
+    return _call("place_poles", A, B, poles)

@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.signal
 
 from mip_mj import solvers
 from mip_mj.controllers.h2 import PAPER_Q, PAPER_R
@@ -52,6 +53,11 @@ def test_each_solver_gives_scipys_bits(folder):
     for name, args in cases.items():
         for _ in range(2):  # computed, then read back
             assert getattr(solvers, name)(*args).tobytes() == getattr(scipy.linalg, name)(*args).tobytes(), name
+    poles = np.array([-1.0, -2.0, -3.0, -4.0, -5.0, -6.0])
+    for _ in range(2):
+        K = solvers.place_poles(A, B, poles)
+        assert K.tobytes() == scipy.signal.place_poles(A, B, poles).gain_matrix.tobytes()
+    assert np.allclose(np.sort(np.linalg.eigvals(A - B @ K).real), np.sort(poles))
 
 
 def test_an_unreadable_entry_is_computed_again_and_an_unwritable_folder_is_no_error(folder, tmp_path):
@@ -68,15 +74,17 @@ def test_an_unreadable_entry_is_computed_again_and_an_unwritable_folder_is_no_er
 
 
 def test_the_oldest_results_go_first(folder, monkeypatch):
-    monkeypatch.setattr(solvers, "KEEP", 3)
     for k in range(5):
         solvers.expm(np.eye(2) * k)
-        entries = list(folder.glob("*.pickle"))
-        for i, e in enumerate(sorted(entries, key=lambda p: p.stat().st_mtime_ns)):
-            os.utime(e, ns=(i, i))  # mtimes apart, oldest first, whatever the clock's grain
+    for i, e in enumerate(sorted(folder.glob("*.pickle"), key=lambda p: p.stat().st_mtime_ns)):
+        os.utime(e, ns=(i, i))  # mtimes apart, oldest first, whatever the clock's grain
+    monkeypatch.setattr(solvers, "KEEP", 3)
+    monkeypatch.setattr(solvers, "_pruned", False)  # as in a new process
+    solvers.expm(np.eye(2) * 5)
     assert len(list(folder.glob("*.pickle"))) == 3
     monkeypatch.setattr(solvers, "_compute", lambda *_: pytest.fail("computed again"))
-    solvers.expm(np.eye(2) * 4)  # the newest is kept
+    for k in (4, 5):  # the newest are kept
+        solvers.expm(np.eye(2) * k)
 
 
 def run(tmp_path, out):
