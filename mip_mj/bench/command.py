@@ -203,8 +203,8 @@ def table(r: dict[str, Any]) -> str:
     lines.append(f"against a plain mj_step loop with the bindings' timers on ({plain:.2f} µs/step at the run's "
                  f"median load): the logged run {times(r['run_with_logs'])}, the run without logs "
                  f"{times(r['run_without_logs'])}, the sweep episode {times(r['sweep'])}")
-    lines += [f"python -m mip_mj.run disturbance with an empty numba cache (the first run after install), whole "
-              f"process: {r['command_first_run_s']:.2f} s (warm: the start-up line below)",
+    lines += [f"python -m mip_mj.run disturbance with empty caches (numba's, the solvers'; the first run after "
+              f"install), whole process: {r['command_first_run_s']:.2f} s (warm: the start-up line below)",
               f"linear model, H2-SMC, 10 s at 1 kHz: {r['linear_10s_episode_s']:.3f} s"]
     lines += startup_lines(r["startup"])
     lines.append(search_line(r["search_vs_sweep"]))

@@ -89,10 +89,12 @@ def paired(fn: Callable[[], object], bare: BareStep, repeat: int = 5,
     return statistics.median(times), statistics.median(bares)
 
 
-def command_wall_s(args: list[str], numba_cache: str | None = None, repeat: int = 3) -> float:
-    """Whole-process wall time of ``python -m mip_mj.run ARGS --out TMP``, s; ``numba_cache``:
-    a NUMBA_CACHE_DIR (an empty one: the first run after a fresh install)."""
-    env = dict(os.environ, **({"NUMBA_CACHE_DIR": numba_cache} if numba_cache else {}))
+def command_wall_s(args: list[str], cache: str | None = None, repeat: int = 3) -> float:
+    """Whole-process wall time of ``python -m mip_mj.run ARGS --out TMP``, s; ``cache``: a
+    folder for numba's cache and the remembered solver results (an empty one: the first run
+    after a fresh install)."""
+    env = dict(os.environ, **({"NUMBA_CACHE_DIR": cache, "MIP_MJ_SOLVER_CACHE": os.path.join(cache, "solvers")}
+                              if cache else {}))
     folder = tempfile.mkdtemp(prefix="mip-bench-")
     cmd = [sys.executable, "-m", "mip_mj.run", *args, "--out", folder]
     try:
@@ -102,8 +104,8 @@ def command_wall_s(args: list[str], numba_cache: str | None = None, repeat: int 
 
 
 def first_run_s(args: list[str]) -> float:
-    """:func:`command_wall_s` once with an empty numba cache (everything compiled)."""
-    cache = tempfile.mkdtemp(prefix="mip-bench-numba-")
+    """:func:`command_wall_s` once with empty caches (everything compiled and solved)."""
+    cache = tempfile.mkdtemp(prefix="mip-bench-cache-")
     try:
         return command_wall_s(args, cache, repeat=1)
     finally:
