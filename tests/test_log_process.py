@@ -73,9 +73,9 @@ def test_a_fresh_run_process_uses_the_writer():
 
 
 def test_the_writers_logs_are_the_in_process_sinks(tmp_path):
-    """Also the first run after an install (an empty compile cache): its writer, forked ahead,
-    compiles the MCAP layout while the run compiles its loop."""
-    first_run = {"NUMBA_CACHE_DIR": str(tmp_path / "empty_cache")}
+    """Also the first run after an install (empty caches): the run compiles its loop and solves
+    its design while its writer, forked ahead, starts."""
+    first_run = {"NUMBA_CACHE_DIR": str(tmp_path / "empty_cache"), "MIP_MJ_SOLVER_CACHE": str(tmp_path / "solvers")}
     runs = (("writer", {}), ("in_process", {"MIP_MJ_LOGS_IN_PROCESS": "1"}), ("first_run", first_run))
     for name, extra in runs:
         r = subprocess.run([*RUN, "--set", "sim.duration=12", "--out", str(tmp_path / name)], capture_output=True,
