@@ -101,9 +101,11 @@ def _store(path: Path, result: Any) -> None:
         with open(tmp, "wb") as f:
             pickle.dump(result, f, protocol=5)
         os.replace(tmp, path)
-    except OSError:
+    except BaseException as e:  # a full disk, a read-only folder (no error), Ctrl-C (raised): no stray file
         with contextlib.suppress(OSError):
             tmp.unlink()
+        if not isinstance(e, OSError):
+            raise
         return
     global _pruned
     if not _pruned:  # once per process: the folder listed once, however many results it adds

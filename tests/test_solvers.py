@@ -73,6 +73,16 @@ def test_an_unreadable_entry_is_computed_again_and_an_unwritable_folder_is_no_er
     assert np.array_equal(solvers.expm(A), scipy.linalg.expm(A))
 
 
+def test_an_interrupted_write_leaves_no_file(folder, monkeypatch):
+    def interrupted(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(solvers.pickle, "dump", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        solvers.expm(np.eye(3))
+    assert list(folder.iterdir()) == []
+
+
 def test_the_oldest_results_go_first(folder, monkeypatch):
     for k in range(5):
         solvers.expm(np.eye(2) * k)
