@@ -17,10 +17,12 @@ cannot be read is computed again.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import importlib.util
 import os
 import pickle
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -54,17 +56,27 @@ def _scipy_version() -> bytes:
     return (Path(spec.origin).parent / "version.py").read_bytes()
 
 
-def _call(name: str, *args: Any, **kwargs: Any) -> Any:
-    """``scipy.linalg.<name>(*args, **kwargs)`` (or :func:`_place_poles_gain`), read back where
-    it was remembered."""
+def remembered(compute: Callable[..., Any]) -> Callable[..., Any]:
+    """``compute`` (a solver that imports scipy itself) with its results remembered where
+    :func:`remember` says, under its name and its arguments."""
+
+    @functools.wraps(compute)
+    def solver(*args: Any, **kwargs: Any) -> Any:
+        return _call(compute, args, kwargs)
+
+    return solver
+
+
+def _call(compute: Callable[..., Any], args: tuple, kwargs: dict[str, Any]) -> Any:
+    """``compute(*args, **kwargs)``, read back where it was remembered."""
     global _context
     if _folder is None:
-        return _compute(name, args, kwargs)
+        return _compute(compute, args, kwargs)
     if _context is None:
         host = os.uname()
         _context = b"\0".join([np.__version__.encode(), _scipy_version(), host.nodename.encode(),
                                 host.machine.encode()])
-    key = hashlib.sha256(pickle.dumps((name, _context, args, kwargs), protocol=5)).hexdigest()
+    key = hashlib.sha256(pickle.dumps((compute.__name__, _context, args, kwargs), protocol=5)).hexdigest()
     path = _folder / f"{key}.pickle"
     try:
         with open(path, "rb") as f:
@@ -74,23 +86,13 @@ def _call(name: str, *args: Any, **kwargs: Any) -> Any:
     except Exception:  # unreadable (cut short): computed and written again
         with contextlib.suppress(OSError):
             path.unlink()
-    result = _compute(name, args, kwargs)
+    result = _compute(compute, args, kwargs)
     _store(path, result)
     return result
 
 
-def _compute(name: str, args: tuple, kwargs: dict[str, Any]) -> Any:
-    if name == "place_poles":
-        return _place_poles_gain(*args, **kwargs)
-    import scipy.linalg  # here: ≈0.18 s to import, which a remembered result does not pay
-
-    return getattr(scipy.linalg, name)(*args, **kwargs)
-
-
-def _place_poles_gain(A: np.ndarray, B: np.ndarray, poles: np.ndarray) -> np.ndarray:
-    import scipy.signal  # here: ≈0.7 s to import
-
-    return scipy.signal.place_poles(A, B, poles).gain_matrix
+def _compute(compute: Callable[..., Any], args: tuple, kwargs: dict[str, Any]) -> Any:
+    return compute(*args, **kwargs)
 
 
 def _store(path: Path, result: Any) -> None:
@@ -116,38 +118,63 @@ def _store(path: Path, result: Any) -> None:
                 old.unlink(missing_ok=True)
 
 
+# Each solver imports scipy where it computes: scipy.linalg ≈0.18 s, scipy.signal ≈0.7 s, which
+# a remembered result does not pay.
+
+
+@remembered
 def expm(A: np.ndarray) -> np.ndarray:
     """e^A (``scipy.linalg.expm``)."""
-    return _call("expm", A)
+    import scipy.linalg
+
+    return scipy.linalg.expm(A)
 
 
+@remembered
 def block_diag(*blocks: np.ndarray) -> np.ndarray:
     """The blocks on the diagonal of one matrix (``scipy.linalg.block_diag``)."""
-    return _call("block_diag", *blocks)
+    import scipy.linalg
+
+    return scipy.linalg.block_diag(*blocks)
 
 
+@remembered
 def solve_continuous_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
                          s: np.ndarray | None = None) -> np.ndarray:
     """P of AᵀP + PA − (PB + S) R⁻¹ (PB + S)ᵀ + Q = 0 (``scipy.linalg.solve_continuous_are``)."""
-    return _call("solve_continuous_are", A, B, Q, R, s=s)
+    import scipy.linalg
+
+    return scipy.linalg.solve_continuous_are(A, B, Q, R, s=s)
 
 
+@remembered
 def solve_discrete_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
                        s: np.ndarray | None = None) -> np.ndarray:
     """P of the discrete ARE (``scipy.linalg.solve_discrete_are``)."""
-    return _call("solve_discrete_are", A, B, Q, R, s=s)
+    import scipy.linalg
+
+    return scipy.linalg.solve_discrete_are(A, B, Q, R, s=s)
 
 
+@remembered
 def solve_continuous_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """X of AX + XAᵀ = Q (``scipy.linalg.solve_continuous_lyapunov``)."""
-    return _call("solve_continuous_lyapunov", A, Q)
+    import scipy.linalg
+
+    return scipy.linalg.solve_continuous_lyapunov(A, Q)
 
 
+@remembered
 def solve_discrete_lyapunov(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """X of AXAᵀ − X + Q = 0 (``scipy.linalg.solve_discrete_lyapunov``)."""
-    return _call("solve_discrete_lyapunov", A, Q)
+    import scipy.linalg
+
+    return scipy.linalg.solve_discrete_lyapunov(A, Q)
 
 
+@remembered
 def place_poles(A: np.ndarray, B: np.ndarray, poles: np.ndarray) -> np.ndarray:
     """K with eig(A − BK) = ``poles`` (``scipy.signal.place_poles(A, B, poles).gain_matrix``)."""
-    return _call("place_poles", A, B, poles)
+    import scipy.signal
+
+    return scipy.signal.place_poles(A, B, poles).gain_matrix

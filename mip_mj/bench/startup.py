@@ -3,7 +3,7 @@ floor measured in the same run: the floor is ``python -c "import mujoco, numpy, 
 numba"`` (what any MuJoCo + numba program pays), against ``python -m mip_mj.run --help`` and
 the main command, ``python -m mip_mj.run disturbance`` (12 s simulated, MCAP + Rerun written),
 and the same without its logs (``--no-mcap --no-rerun``: the difference is what waiting for the
-log writer costs, whose own start is importing rerun, ≈0.6 s, after its fork). The commands are
+log writer costs, whose own start is importing rerun and the MCAP writer, ≈0.4 s, after its fork). The commands are
 timed in turn, ``repeat`` rounds, and the median of each taken, so that every figure met the
 same load."""
 

@@ -5,7 +5,7 @@ points and sends, Rerun's own encoder threads — shares the core the episode's 
 
 The writer is forked ahead of its logs (:func:`fork_writer`): a command that will log a run
 forks it as soon as it has parsed its arguments, and the writer imports what its sinks need
-(rerun and the MCAP writer, ≈0.55 s) while the run imports and sets up its own.
+(rerun and the MCAP writer, ≈0.4 s) while the run imports and sets up its own.
 :class:`LogProcess`, a chunk sink in the run's process, hands it its job when the logs open
 (:meth:`~LogProcess.open`; it forks one then when it was given none): the sinks to make (a
 picklable callable), the model, the trajectory's layout and a ring of chunk-sized slots in

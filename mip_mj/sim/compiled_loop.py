@@ -170,11 +170,12 @@ def disturbance_table(ep: LoopEpisode, k0: int, k1: int,
 def plan(ep: LoopEpisode, ctrl: Controller) -> Plan | None:
     """The compiled loop's inputs for this episode, or None when it must run in Python (a
     Python controller, a robot with a board or DC motors: :mod:`mip_mj.sim.board`)."""
+    kern = ctrl.kernel()
     board = getattr(ep, "board", None) is not None
     python_loop = os.environ.get(PYTHON_LOOP_ENV, "") not in ("", "0")
-    if ctrl.kernel() is None or board or python_loop or not tabulable(ep) or not native.available():
+    if kern is None or board or python_loop or not tabulable(ep) or not native.available():
         return None
-    return Plan(ctrl.kernel(), AppliedForces.of(ep.model) if ep.dist else None)  # no disturbance: no table
+    return Plan(kern, AppliedForces.of(ep.model) if ep.dist else None)  # no disturbance: no table
 
 
 def acted_on(ep: LoopEpisode) -> tuple[int, np.ndarray]:

@@ -100,8 +100,8 @@ class ChunkLayout:
             channel_at.append(pos)
             value_at.append(pos + HEADER.itemsize + layout.value_at)
             pos += HEADER.itemsize + layout.size
-        self.row = np.frombuffer(b"".join(parts), np.uint8)
-        self.sample = mcap_layout.sample_dtype(len(self.row), np.array(channel_at, np.int64), np.concatenate(value_at))
+        self.row, self.channel_at = np.frombuffer(b"".join(parts), np.uint8), np.array(channel_at, np.int64)
+        self.sample = mcap_layout.sample_dtype(len(self.row), self.channel_at, np.concatenate(value_at))
         self.tf_channel = tf_channel
         self.tails, self.tail_len, self.tail_value_at = mcap_tf.tails(frames)
 
@@ -114,7 +114,7 @@ class ChunkLayout:
         rotation x, y, z, w), their sequence numbers from ``tf_seq0``. Not compressed yet
         (:meth:`Chunk.compress`)."""
         records, row_at, tf_at = mcap_layout.lay_out(
-            np.frombuffer(head, np.uint8), self.row, self.sample, values, ns, seq, pose_at,
+            np.frombuffer(head, np.uint8), self.row, self.sample, self.channel_at, values, ns, seq, pose_at,
             self.tf_channel, tf_seq0, self.tails, self.tail_len, self.tail_value_at, tf_values)
         chunk = Chunk(records, start_time=min(head_time, int(ns[0])), end_time=max(head_time, int(ns[-1])))
         _add(chunk, head_channel, np.array([head_time]), np.zeros(1, np.int64))

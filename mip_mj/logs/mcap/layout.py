@@ -77,15 +77,16 @@ def sample_dtype(width: int, channel_at: np.ndarray, value_at: np.ndarray) -> np
     return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": width})
 
 
-def lay_out(head: np.ndarray, row: np.ndarray, sample: np.dtype, values: np.ndarray, ns: np.ndarray,
-            seq: np.ndarray, pose_at: np.ndarray, tf_channel: int, tf_seq0: int, tf_tail: np.ndarray,
+def lay_out(head: np.ndarray, row: np.ndarray, sample: np.dtype, channel_at: np.ndarray, values: np.ndarray,
+            ns: np.ndarray, seq: np.ndarray, pose_at: np.ndarray, tf_channel: int, tf_seq0: int, tf_tail: np.ndarray,
             tf_tail_len: np.ndarray, tf_value_at: np.ndarray, tf_values: np.ndarray
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The chunk's records: ``head`` (uint8, serialized records), then for each sample i
     (log time ``ns[i]``, sequence ``seq[i]``) the template ``row`` (uint8, the sample's Message
-    records back to back, laid out as ``sample``: :func:`sample_dtype`) with ``values[i, j]``
-    (float64) as its doubles, then if i is in ``pose_at`` (increasing sample indices) one
-    FrameTransform record per frame f on channel ``tf_channel``: the Timestamp, then
+    records back to back, record c at ``channel_at[c]``, laid out as ``sample``:
+    :func:`sample_dtype`) with ``values[i, j]`` (float64) as its doubles, then if i is in
+    ``pose_at`` (increasing sample indices) one FrameTransform record per frame f on channel
+    ``tf_channel``: the Timestamp, then
     ``tf_tail[f, :tf_tail_len[f]]`` with ``tf_values[k, f, v]`` written at ``tf_value_at[f, v]``
     (sequence numbers from ``tf_seq0``, frame by frame, pose by pose).
 
@@ -95,10 +96,9 @@ def lay_out(head: np.ndarray, row: np.ndarray, sample: np.dtype, values: np.ndar
     ns, pose_at = np.asarray(ns, np.int64), np.asarray(pose_at, np.int64)
     rows = np.broadcast_to(row, (n, width)).copy()
     block = rows.view(sample).reshape(n)
-    channels = sum(name.startswith("seq") for name in sample.names)
-    for c in range(channels):
+    for c in range(len(channel_at)):
         block[f"seq{c}"], block[f"log{c}"], block[f"pub{c}"] = seq, ns, ns
-    for j in range(len(sample.names) - 3 * channels):
+    for j in range(values.shape[1]):
         block[f"v{j}"] = values[:, j]
     tf, length = _tf_records(ns[pose_at], tf_channel, tf_seq0, tf_tail, tf_tail_len, tf_value_at,
                              np.asarray(tf_values).reshape(len(pose_at), *tf_value_at.shape))
@@ -113,6 +113,5 @@ def lay_out(head: np.ndarray, row: np.ndarray, sample: np.dtype, values: np.ndar
     row_start = len(head) + np.arange(n) * width + before[np.searchsorted(pose_at, np.arange(n))]
     tf_start = len(head) + (pose_at + 1) * width + before[:-1]
     within = np.cumsum(length, axis=1) - length  # a record's start within its pose's group
-    record_at = np.array([sample.fields[f"seq{c}"][1] - SEQ for c in range(channels)], np.int64)
-    return (np.concatenate(pieces), row_start[:, None] + record_at[None, :],
+    return (np.concatenate(pieces), row_start[:, None] + channel_at[None, :],
             (tf_start[:, None] + within).reshape(-1))

@@ -6,7 +6,7 @@ channels as fixed-layout protobuf rows (:mod:`mip_mj.logs.mcap.protobuf`), ``/tf
 ``foxglove.FrameTransform`` messages (:mod:`mip_mj.logs.mcap.tf`), one ``/mip/scene``
 message encoded by foxglove-sdk. The per-message path (foxglove-sdk's ``Channel.log``, ~6 µs
 a message from Python) cost 43 ms per simulated second here; this one about 2 ms with lz4
-(2.3 ms with zstd, half of it compressing) (README, "Why the chunks are built by hand", "Performance").
+(2.4 ms with zstd) (README, "Why the chunks are built by hand", "Performance").
 """
 
 
